@@ -1,0 +1,60 @@
+"""Leader-follower formation (paper section 2): virtual targets and the communication graph."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from swarmfield import topology
+
+#: Below this many UAVs the Laplacian is kept dense; sparse products cost more than they save.
+DENSE_BELOW = 64
+
+
+@dataclass(frozen=True)
+class Formation:
+    """The formation a scenario asks for.
+
+    Parameters
+    ----------
+    goal
+        ``(d,)`` the leader's fixed target ``X_g1``.
+    offsets
+        ``(n, d)`` the ``D_i`` of eq. 2, leader first with ``D_1 = 0``.
+    edges
+        ``(E, 2)`` undirected communication links, 0-based.
+    """
+
+    goal: np.ndarray
+    offsets: np.ndarray
+    edges: np.ndarray
+    adjacency: sp.csr_array = field(init=False, repr=False)
+    laplacian: sp.csr_array | np.ndarray = field(init=False, repr=False)
+    directed_edges: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = self.offsets.shape[0]
+        a = topology.adjacency(n, self.edges)
+        lap = topology.laplacian(a)
+        set_ = object.__setattr__
+        set_(self, "adjacency", a)
+        set_(self, "laplacian", lap.toarray() if n < DENSE_BELOW else lap)
+        coo = a.tocoo()
+        set_(self, "directed_edges", np.stack([coo.row, coo.col], axis=1).astype(np.intp))
+
+    @property
+    def n(self) -> int:
+        """Number of UAVs."""
+        return self.offsets.shape[0]
+
+    def targets(self, X: np.ndarray) -> np.ndarray:
+        """Virtual targets ``X_gi`` (eq. 2), ``(n, d)``: the goal for the leader, else ``X_1 - D_i``."""
+        goals = X[0] - self.offsets
+        goals[0] = self.goal
+        return goals
+
+    def slot_error(self, X: np.ndarray) -> np.ndarray:
+        """Each follower's distance from its slot ``X_1 - D_i``, ``(n,)``, zero for the leader."""
+        return np.linalg.norm(X + self.offsets - X[..., :1, :], axis=-1)

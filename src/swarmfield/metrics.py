@@ -1,0 +1,90 @@
+"""Figures of merit computed from a :class:`~swarmfield.result.Result`; pure functions."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from swarmfield.result import Result
+
+#: A follower is back in its slot when within this distance of ``X_1 - D_i``.
+SLOT_TOLERANCE = 0.05
+#: Pairs of UAV distances evaluated at once by :func:`min_uav_distance`.
+_PAIR_CHUNK = 2_000_000
+
+
+def min_uav_distance(X: np.ndarray) -> float | None:
+    """Smallest distance between two UAVs over the recorded frames ``(T, n, d)``.
+
+    ``None`` for a single UAV.
+    """
+    T, n, _ = X.shape
+    if n < 2:
+        return None
+    iu = np.triu_indices(n, k=1)
+    per_chunk = max(1, _PAIR_CHUNK // (n * n))
+    best = np.inf
+    for s in range(0, T, per_chunk):
+        block = X[s : s + per_chunk]
+        gap = block[:, :, None, :] - block[:, None, :, :]
+        d2 = np.einsum("tijd,tijd->tij", gap, gap)[:, iu[0], iu[1]]
+        best = min(best, float(d2.min()))
+    return float(np.sqrt(best))
+
+
+def reformation_time(result: Result, tolerance: float = SLOT_TOLERANCE) -> float | None:
+    """Time from the last UAV leaving every influence zone until every follower is within
+    ``tolerance`` of its slot ``X_1 - D_i``.
+
+    ``None`` if no UAV ever entered a zone, if one is still in a zone at the end, or if the
+    formation never closes up again.
+    """
+    busy = result.in_zone.any(axis=1)
+    if not busy.any():
+        return None
+    last = int(np.flatnonzero(busy)[-1])
+    if last + 1 >= busy.size:
+        return None
+    after = result.scenario.formation_model.slot_error(result.X[last + 1 :]).max(axis=1)
+    closed = np.flatnonzero(after < tolerance)
+    if closed.size == 0:
+        return None
+    return float(result.t[last + 1 + closed[0]] - result.t[last + 1])
+
+
+def final_deviation(result: Result) -> np.ndarray:
+    """``V_i = X_i - X_gi`` at the last recorded frame, ``(n, d)``."""
+    return result.X[-1] - result.goals[-1]
+
+
+def summary(result: Result) -> dict[str, Any]:
+    """The contents of ``summary.json``: plain JSON types only."""
+    sc = result.scenario
+    dev = final_deviation(result)
+    clearance = result.min_obstacle_clearance
+    return {
+        "scenario": sc.name,
+        "status": result.status.value,
+        "reached": result.reached,
+        "message": result.message,
+        "t_end": result.t_end,
+        "steps": result.steps,
+        "dt": sc.sim.dt,
+        "planner": sc.planner.name,
+        "controller": sc.controller.label,
+        "n_uavs": sc.n,
+        "dim": sc.dim,
+        "seed": sc.seed,
+        "leader_final_deviation": dev[0].tolist(),
+        "max_final_deviation": float(np.linalg.norm(dev, axis=1).max()),
+        "min_obstacle_clearance": float(clearance) if np.isfinite(clearance) else None,
+        "min_uav_distance": min_uav_distance(result.X),
+        "collisions": result.collisions,
+        "path_length": result.path_length.tolist(),
+        "reformation_time": reformation_time(result),
+        "diverged_step": result.diverged_step,
+        "events": result.events,
+        "wall_time_s": result.wall_time_s,
+    }

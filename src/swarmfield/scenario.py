@@ -1,0 +1,446 @@
+"""Scenario files: a validated description of one formation flight.
+
+A scenario is YAML (read with ``yaml.safe_load``) with these sections; every key not listed is
+rejected with a "did you mean" hint, and every problem is reported as one line naming the field.
+
+``name``, ``description``
+    Free text.
+``sim``
+    ``dt`` (Euler step), ``t_max``, ``tol`` (goal tolerance on ``max_i ||X_i - X_gi||``),
+    ``collision`` (``stop`` or ``record``), ``max_step`` (cap on a UAV's displacement per step),
+    ``min_clearance`` (guard: a step that would bring a UAV closer than this to an obstacle is
+    shortened), ``record_every`` (keep every k-th step in the result).
+``uavs``
+    ``start`` (``n`` points, UAV 1 the leader) and ``gamma`` (controller gains, one per UAV or one
+    for all).
+``formation``
+    ``goal`` (the leader's target ``X_g1``), ``offsets`` (``D_i`` of eq. 2, leader first and zero)
+    and ``edges`` (undirected communication links, 1-based; the graph must be connected).
+``obstacles``
+    A list of ``{circle: {center, radius}}`` (``sphere`` is the same shape, for 3D readers) and
+    ``{polygon: {vertices}}`` (2D, simple).
+``planner``
+    ``name`` (see :data:`swarmfield.planners.PLANNERS`) and the field parameters; each planner uses
+    the ones its docstring names, so switching planners keeps the same parameters.
+``seed``
+    Seed of the random generator given to the planner.
+
+All points of a scenario have the same dimension, 2 or 3.
+"""
+
+from __future__ import annotations
+
+import difflib
+from functools import cached_property
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+from shapely.geometry import Polygon as ShapelyPolygon
+from shapely.validation import explain_validity
+
+from swarmfield import topology
+from swarmfield.control import Controller
+from swarmfield.errors import ScenarioError
+from swarmfield.formation import Formation
+from swarmfield.geometry import Circles, Polygon, Shape, World
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Point = Annotated[list[float], Field(min_length=2, max_length=3)]
+
+
+def _as_list(value: Any) -> Any:
+    return [value] if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+
+
+#: One positive value per UAV, or one value for all (stored as a one-item list).
+PerUAV = Annotated[list[Positive], BeforeValidator(_as_list), Field(min_length=1)]
+
+
+class _Section(BaseModel):
+    """Base of every scenario section: frozen, finite numbers only, unknown keys rejected."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _reject_unknown_keys(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            known = list(cls.model_fields)
+            for key in data:
+                if key not in known:
+                    close = difflib.get_close_matches(str(key), known, n=1)
+                    hint = f" (did you mean {close[0]!r}?)" if close else ""
+                    raise ValueError(f"unknown key {key!r}{hint}; expected one of {known}")
+        return data
+
+
+class SimSettings(_Section):
+    """The ``sim`` section: integration and stopping."""
+
+    dt: Positive = 5e-4
+    t_max: Positive = 3.0
+    tol: Positive = 0.01
+    collision: Literal["stop", "record"] = "stop"
+    max_step: Positive | None = None
+    min_clearance: Positive | None = None
+    record_every: Annotated[int, Field(ge=1)] = 1
+
+
+class UAVs(_Section):
+    """The ``uavs`` section."""
+
+    start: Annotated[list[Point], Field(min_length=1)]
+    gamma: PerUAV = [1.0]
+
+
+class FormationSpec(_Section):
+    """The ``formation`` section."""
+
+    goal: Point
+    offsets: list[Point] | None = None
+    edges: list[Annotated[list[int], Field(min_length=2, max_length=2)]] = []
+
+
+class CircleSpec(_Section):
+    """A circle (2D) or sphere (3D)."""
+
+    center: Point
+    radius: Positive
+
+
+class PolygonSpec(_Section):
+    """A simple polygon, 2D only."""
+
+    vertices: Annotated[list[Point], Field(min_length=3)]
+
+
+class ObstacleSpec(_Section):
+    """One entry of ``obstacles``: exactly one shape key."""
+
+    circle: CircleSpec | None = None
+    sphere: CircleSpec | None = None
+    polygon: PolygonSpec | None = None
+
+    @model_validator(mode="after")
+    def _one_shape(self) -> ObstacleSpec:
+        given = [k for k in ("circle", "sphere", "polygon") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                f"give exactly one shape (circle, sphere or polygon), got {given or 'none'}"
+            )
+        return self
+
+    @property
+    def shape(self) -> CircleSpec | PolygonSpec:
+        """The one shape this entry holds."""
+        return self.circle or self.sphere or self.polygon  # type: ignore[return-value]
+
+
+class ControllerSpec(_Section):
+    """``planner.controller``: one of the Table 1 pairs and how eq. 19 applies it."""
+
+    s: Literal["sign", "sat", "smooth"] = "sat"
+    phi: Literal["linear", "finite-time", "fixed-time"] = "fixed-time"
+    mode: Literal["componentwise", "direction"] = "componentwise"
+
+
+class PlannerSpec(_Section):
+    """The ``planner`` section; defaults are the paper's section 4.2 values where it gives them."""
+
+    name: str = "aapf"
+    k_att0: Positive = 3.0
+    k_rep: NonNegative = 3.0
+    rho0: Positive = 3.0
+    alpha: Annotated[float, Field(ge=0, lt=1)] = 0.2
+    b: Positive = 0.9
+    rho_g: Positive = 0.2
+    h: PerUAV = [1.0]
+    tau: PerUAV = [1.0]
+    controller: ControllerSpec = Field(default_factory=ControllerSpec)
+
+    @model_validator(mode="after")
+    def _known_planner(self) -> PlannerSpec:
+        from swarmfield.planners import PLANNERS
+
+        if self.name not in PLANNERS:
+            close = difflib.get_close_matches(self.name, list(PLANNERS), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"unknown planner {self.name!r}{hint}; expected one of {list(PLANNERS)}")
+        return self
+
+
+class Scenario(_Section):
+    """A whole scenario; build one with :func:`load_scenario` or :func:`scenario_from_dict`."""
+
+    name: str = "scenario"
+    description: str = ""
+    sim: SimSettings = Field(default_factory=SimSettings)
+    uavs: UAVs
+    formation: FormationSpec
+    obstacles: list[ObstacleSpec] = []
+    planner: PlannerSpec = Field(default_factory=PlannerSpec)
+    seed: int = 0
+
+    @property
+    def n(self) -> int:
+        """Number of UAVs."""
+        return len(self.uavs.start)
+
+    @property
+    def dim(self) -> int:
+        """Space dimension, 2 or 3."""
+        return len(self.uavs.start[0])
+
+    @cached_property
+    def start(self) -> np.ndarray:
+        """``(n, d)`` start positions."""
+        return np.array(self.uavs.start, dtype=float)
+
+    @cached_property
+    def gamma(self) -> np.ndarray:
+        """``(n,)`` controller gains."""
+        return _per_uav(self.uavs.gamma, self.n)
+
+    @cached_property
+    def formation_model(self) -> Formation:
+        """The formation: goal, offsets ``D_i`` and graph, 0-based."""
+        f = self.formation
+        offsets = np.zeros((self.n, self.dim)) if f.offsets is None else np.array(f.offsets)
+        edges = np.array(f.edges, dtype=np.intp).reshape(-1, 2) - 1
+        return Formation(np.array(f.goal, dtype=float), offsets.astype(float), edges)
+
+    @cached_property
+    def world(self) -> World:
+        """The obstacles as geometry; consecutive circles share one vectorized shape."""
+        shapes: list[Shape] = []
+        circles: list[CircleSpec] = []
+        for spec in self.obstacles:
+            shape = spec.shape
+            if isinstance(shape, CircleSpec):
+                circles.append(shape)
+                continue
+            if circles:
+                shapes.append(_circles(circles))
+                circles = []
+            shapes.append(Polygon(np.array(shape.vertices, dtype=float)))
+        if circles:
+            shapes.append(_circles(circles))
+        return World(shapes, self.dim)
+
+    @cached_property
+    def controller(self) -> Controller:
+        """The controller of eq. 19."""
+        c = self.planner.controller
+        return Controller(c.s, c.phi, c.mode)
+
+    def per_uav(self, field: str) -> np.ndarray:
+        """A per-UAV planner parameter (``h`` or ``tau``) as an ``(n,)`` array."""
+        return _per_uav(getattr(self.planner, field), self.n)
+
+
+def _circles(specs: list[CircleSpec]) -> Circles:
+    return Circles(np.array([c.center for c in specs]), np.array([c.radius for c in specs]))
+
+
+def _per_uav(values: list[float], n: int) -> np.ndarray:
+    return np.broadcast_to(np.array(values, dtype=float), (n,)).copy()
+
+
+# --- loading -------------------------------------------------------------------------------
+
+
+def _format_location(loc: tuple[int | str, ...]) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _format_validation_error(err: ValidationError) -> str:
+    first = err.errors()[0]
+    loc = first["loc"]
+    msg = first["msg"].removeprefix("Value error, ")
+    where = _format_location(loc) or "scenario"
+    more = len(err.errors()) - 1
+    return f"{where}: {msg}" + (f" (and {more} more problem{'s' * (more > 1)})" if more else "")
+
+
+def _check(sc: Scenario) -> None:
+    """Cross-field checks pydantic cannot express per field; raises :class:`ScenarioError`."""
+    n, d = sc.n, sc.dim
+    if d not in (2, 3):
+        raise ScenarioError(f"uavs.start[0]: points need 2 or 3 coordinates, got {d}")
+
+    def same_dim(point: list[float], where: str) -> None:
+        if len(point) != d:
+            raise ScenarioError(
+                f"{where}: has {len(point)} coordinates but the scenario is {d}D "
+                f"(uavs.start[0] has {d}); do not mix 2D and 3D"
+            )
+
+    for i, p in enumerate(sc.uavs.start):
+        same_dim(p, f"uavs.start[{i}]")
+    same_dim(sc.formation.goal, "formation.goal")
+    for name, value in (("uavs.gamma", sc.uavs.gamma), ("planner.h", sc.planner.h),
+                        ("planner.tau", sc.planner.tau)):
+        if len(value) not in (1, n):
+            raise ScenarioError(
+                f"{name}: has {len(value)} values but there are {n} UAVs (uavs.start); "
+                "give one per UAV or a single value"
+            )
+    offsets = sc.formation.offsets
+    if offsets is not None:
+        if len(offsets) != n:
+            raise ScenarioError(
+                f"formation.offsets: has {len(offsets)} entries but there are {n} UAVs"
+            )
+        for i, p in enumerate(offsets):
+            same_dim(p, f"formation.offsets[{i}]")
+        if any(offsets[0]):
+            raise ScenarioError("formation.offsets[0]: the leader's offset D_1 must be zero")
+    seen: set[tuple[int, int]] = set()
+    for k, (i, j) in enumerate(sc.formation.edges):
+        where = f"formation.edges[{k}]"
+        if not (1 <= i <= n and 1 <= j <= n):
+            raise ScenarioError(f"{where}: UAV numbers are 1-based and at most {n}, got [{i}, {j}]")
+        if i == j:
+            raise ScenarioError(f"{where}: a UAV cannot link to itself ([{i}, {j}])")
+        key = (min(i, j), max(i, j))
+        if key in seen:
+            raise ScenarioError(f"{where}: duplicate link [{i}, {j}]")
+        seen.add(key)
+    if n > 1 and not topology.is_connected(sc.formation_model.adjacency):
+        raise ScenarioError(
+            "formation.edges: the communication graph is disconnected; every UAV must be "
+            "reachable from the leader"
+        )
+    for k, spec in enumerate(sc.obstacles):
+        shape = spec.shape
+        if isinstance(shape, CircleSpec):
+            same_dim(shape.center, f"obstacles[{k}].center")
+            continue
+        where = f"obstacles[{k}].polygon"
+        if d != 2:
+            raise ScenarioError(f"{where}: polygons are 2D only; this scenario is {d}D")
+        for v, p in enumerate(shape.vertices):
+            if len(p) != 2:
+                raise ScenarioError(f"{where}.vertices[{v}]: needs 2 coordinates, got {len(p)}")
+        poly = ShapelyPolygon(shape.vertices)
+        if not poly.is_valid:
+            raise ScenarioError(f"{where}: not a simple polygon ({explain_validity(poly)})")
+    _check_outside_obstacles(sc)
+
+
+def _check_outside_obstacles(sc: Scenario) -> None:
+    world = sc.world
+    if world.n_obstacles == 0:
+        return
+    f = sc.formation_model
+    named = [(f"uavs.start[{i}]", p) for i, p in enumerate(sc.start)]
+    named.append(("formation.goal", f.goal))
+    named += [
+        (f"formation.offsets[{i}]: UAV {i + 1}'s final slot X_g1 - D_{i + 1}", f.goal - f.offsets[i])
+        for i in range(1, sc.n)
+    ]
+    dist = world.signed_distance(np.array([p for _, p in named]))
+    for (where, point), row in zip(named, dist, strict=True):
+        j = int(np.argmin(row))
+        if row[j] <= 0:
+            raise ScenarioError(f"{where}: {point.tolist()} is inside obstacles[{j}]")
+
+
+def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
+    """Validate a scenario given as plain data.
+
+    Raises
+    ------
+    ScenarioError
+        With one line ``"<source>: <field>: <problem>"``.
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: expected a mapping of sections, got {type(data).__name__}")
+    try:
+        sc = Scenario.model_validate(data)
+        _check(sc)
+    except ValidationError as err:
+        raise ScenarioError(f"{source}: {_format_validation_error(err)}") from None
+    except ScenarioError as err:
+        raise ScenarioError(f"{source}: {err}") from None
+    return sc
+
+
+def read_yaml(path: str | Path) -> Any:
+    """Read a YAML file safely; a missing or malformed file is a :class:`ScenarioError`."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ScenarioError(f"{path}: cannot read ({err.strerror})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(err, "problem", None) or "invalid YAML"
+        raise ScenarioError(f"{path}:{where}: {problem}") from None
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``key.path=value`` overrides to raw scenario data (a deep copy is returned).
+
+    Values are parsed as YAML scalars or lists (``yaml.safe_load``), never evaluated. Integer
+    path parts index lists (``uavs.start.0=[1, 2]``). The result is validated like a file.
+    """
+    import copy
+
+    out = copy.deepcopy(data)
+    for item in overrides:
+        path, sep, text = item.partition("=")
+        if not sep or not path.strip():
+            raise ScenarioError(f"--set {item!r}: expected key.path=value")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ScenarioError(f"--set {path}: cannot parse value {text!r} as YAML") from None
+        node: Any = out
+        parts = path.strip().split(".")
+        for depth, part in enumerate(parts):
+            last = depth == len(parts) - 1
+            where = ".".join(parts[: depth + 1])
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise ScenarioError(f"--set {path}: {where} is not an index of the list")
+                if last:
+                    node[int(part)] = value
+                else:
+                    node = node[int(part)]
+            elif isinstance(node, dict):
+                if last:
+                    node[part] = value
+                else:
+                    node = node.setdefault(part, {})
+            else:
+                raise ScenarioError(f"--set {path}: {where} is inside a value, not a section")
+    return out
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scenario:
+    """Read, override and validate a scenario file.
+
+    Parameters
+    ----------
+    path
+        YAML file.
+    overrides
+        ``key.path=value`` strings, applied before validation (see :func:`apply_overrides`).
+    """
+    data = read_yaml(path)
+    if overrides:
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{path}: expected a mapping of sections")
+        data = apply_overrides(data, overrides)
+    return scenario_from_dict(data, source=str(path))

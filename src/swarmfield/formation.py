@@ -50,7 +50,7 @@ class Formation:
         return self.offsets.shape[0]
 
     def targets(self, X: np.ndarray) -> np.ndarray:
-        """Virtual targets ``X_gi`` (eq. 2), ``(n, d)``: the goal for the leader, else ``X_1 - D_i``."""
+        """Virtual targets ``X_gi`` (eq. 2), ``(n, d)``: the leader's goal, else ``X_1 - D_i``."""
         goals = X[0] - self.offsets
         goals[0] = self.goal
         return goals

@@ -1,4 +1,4 @@
-"""Planners chosen by name: the table :data:`PLANNERS` maps a scenario's ``planner.name`` to a class.
+"""Planners chosen by name: :data:`PLANNERS` maps a scenario's ``planner.name`` to a class.
 
 A planner turns positions into velocities. The contract every planner keeps:
 

@@ -137,6 +137,12 @@ class Result:
         )
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_all(out_dir: Path, writers: dict[str, Callable[[IO[bytes]], Any]]) -> None:
     """Write several files into ``out_dir`` all or none.
 
@@ -150,6 +156,7 @@ def write_all(out_dir: Path, writers: dict[str, Callable[[IO[bytes]], Any]]) -> 
             staged.append((tmp, out_dir / name))
             with os.fdopen(fd, "wb") as f:
                 write(f)
+            os.chmod(tmp, 0o666 & ~_umask())
         for tmp, final in staged:
             os.replace(tmp, final)
     finally:

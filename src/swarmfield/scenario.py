@@ -169,7 +169,9 @@ class PlannerSpec(_Section):
         if self.name not in PLANNERS:
             close = difflib.get_close_matches(self.name, list(PLANNERS), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ValueError(f"unknown planner {self.name!r}{hint}; expected one of {list(PLANNERS)}")
+            raise ValueError(
+                f"unknown planner {self.name!r}{hint}; expected one of {list(PLANNERS)}"
+            )
         return self
 
 
@@ -285,8 +287,11 @@ def _check(sc: Scenario) -> None:
     for i, p in enumerate(sc.uavs.start):
         same_dim(p, f"uavs.start[{i}]")
     same_dim(sc.formation.goal, "formation.goal")
-    for name, value in (("uavs.gamma", sc.uavs.gamma), ("planner.h", sc.planner.h),
-                        ("planner.tau", sc.planner.tau)):
+    for name, value in (
+        ("uavs.gamma", sc.uavs.gamma),
+        ("planner.h", sc.planner.h),
+        ("planner.tau", sc.planner.tau),
+    ):
         if len(value) not in (1, n):
             raise ScenarioError(
                 f"{name}: has {len(value)} values but there are {n} UAVs (uavs.start); "
@@ -340,10 +345,13 @@ def _check_outside_obstacles(sc: Scenario) -> None:
     if world.n_obstacles == 0:
         return
     f = sc.formation_model
-    named = [(f"uavs.start[{i}]", p) for i, p in enumerate(sc.start)]
+    named = [(f"uavs.start[{i}] (UAV {i + 1})", p) for i, p in enumerate(sc.start)]
     named.append(("formation.goal", f.goal))
     named += [
-        (f"formation.offsets[{i}]: UAV {i + 1}'s final slot X_g1 - D_{i + 1}", f.goal - f.offsets[i])
+        (
+            f"formation.offsets[{i}]: UAV {i + 1}'s final slot X_g1 - D_{i + 1}",
+            f.goal - f.offsets[i],
+        )
         for i in range(1, sc.n)
     ]
     dist = world.signed_distance(np.array([p for _, p in named]))
@@ -424,7 +432,8 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
                 else:
                     node = node.setdefault(part, {})
             else:
-                raise ScenarioError(f"--set {path}: {where} is inside a value, not a section")
+                parent = ".".join(parts[:depth])
+                raise ScenarioError(f"--set {path}: {parent} is a value, not a section")
     return out
 
 

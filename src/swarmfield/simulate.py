@@ -78,7 +78,7 @@ def simulate(scenario: Scenario) -> Result:
     lo, hi = _scene_box(scenario)
     X = scenario.start.copy()
     n = X.shape[0]
-    max_steps = int(round(sim.t_max / sim.dt))
+    max_steps = round(sim.t_max / sim.dt)
     frames: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "X", "u", "force", "goals", "zone")}
     path = np.zeros(n)
     min_clearance = np.inf
@@ -87,7 +87,7 @@ def simulate(scenario: Scenario) -> Result:
     diverged_step = None
     k = 0
     while True:
-        t = k * sim.dt
+        t = round(k * sim.dt, 12)
         step = planner.step(t, X)
         inside = step.clearance <= 0
         collisions += int(np.count_nonzero(inside & ~inside_before))
@@ -102,14 +102,23 @@ def simulate(scenario: Scenario) -> Result:
         elif deviation < sim.tol:
             status, message = Status.GOAL_REACHED, f"goal reached at t={t:.6g}"
         elif k >= max_steps:
-            status, message = Status.TIMEOUT, f"t_max={sim.t_max:g} reached, deviation {deviation:.3g}"
+            status, message = (
+                Status.TIMEOUT,
+                f"t_max={sim.t_max:g} reached, deviation {deviation:.3g}",
+            )
         elif not np.isfinite(step.u).all():
             status, message = Status.DIVERGED, f"non-finite velocity at step {k} (t={t:.6g})"
             diverged_step = k
 
         if status is not None or k % sim.record_every == 0:
-            for key, value in (("t", t), ("X", X), ("u", step.u), ("force", step.force),
-                               ("goals", step.goals), ("zone", step.in_zone)):
+            for key, value in (
+                ("t", t),
+                ("X", X),
+                ("u", step.u),
+                ("force", step.force),
+                ("goals", step.goals),
+                ("zone", step.in_zone),
+            ):
                 frames[key].append(value)
         if status is not None:
             break
@@ -123,7 +132,7 @@ def simulate(scenario: Scenario) -> Result:
         X = X + dX
         k += 1
         if not (np.isfinite(X).all() and (X >= lo).all() and (X <= hi).all()):
-            t = k * sim.dt
+            t = round(k * sim.dt, 12)
             status, message = Status.DIVERGED, f"state blew up at step {k} (t={t:.6g})"
             diverged_step = k
             break

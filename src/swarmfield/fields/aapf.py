@@ -118,7 +118,5 @@ def adaptive_gain(
     ``k_att0`` inside any obstacle's influence zone (``F_rep != 0``); otherwise ``h_i k_att0``
     within ``rho_g_threshold`` of the target, and ``tau_i k_att0 / (rho_g + delta)`` beyond it.
     """
-    free = np.where(
-        rho_g < rho_g_threshold, h * k_att0, tau * k_att0 / (rho_g + GAIN_DELTA)
-    )
+    free = np.where(rho_g < rho_g_threshold, h * k_att0, tau * k_att0 / (rho_g + GAIN_DELTA))
     return np.where(in_zone, k_att0, free)

@@ -1,0 +1,5 @@
+"""``python -m swarmfield``: the same as the ``swarmfield`` command."""
+
+from swarmfield.cli import main
+
+main()

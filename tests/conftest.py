@@ -1,0 +1,62 @@
+"""Shared fixtures: small scenarios built in code, and the shipped scenario files."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from swarmfield.scenario import Scenario, scenario_from_dict
+
+DATA = Path(__file__).parent / "data"
+SCENARIOS = Path(__file__).parent.parent / "src" / "swarmfield" / "scenarios"
+
+PAPER_41: dict[str, Any] = {
+    "name": "paper-4.1",
+    "sim": {"dt": 1e-4, "t_max": 3.0, "tol": 0.01},
+    "uavs": {"start": [[1, 11], [1, 16], [1, 4], [1, 21], [1, 1]], "gamma": [1, 3, 5, 3, 3]},
+    "formation": {
+        "goal": [50, 11],
+        "offsets": [[0, 0], [1, -1], [1, 1], [2, -2], [2, 2]],
+        "edges": [[1, 2], [1, 4], [1, 5], [2, 3], [3, 4], [4, 5]],
+    },
+    "obstacles": [{"circle": {"center": [25, 11], "radius": 0.5}}],
+    "planner": {
+        "name": "aapf",
+        "k_att0": 3,
+        "k_rep": 3,
+        "rho0": 3,
+        "alpha": 0.2,
+        "b": 0.9,
+        "rho_g": 0.2,
+        "h": [13, 1.7, 1.7, 1.7, 1.7],
+        "tau": [27, 4, 4, 4, 4],
+        "controller": {"s": "sat", "phi": "fixed-time"},
+    },
+}
+
+
+def make(base: dict[str, Any] | None = None, **sections: Any) -> Scenario:
+    """A validated scenario: ``base`` (the 4.1 set-up by default) with sections replaced."""
+    data = copy.deepcopy(PAPER_41 if base is None else base)
+    for key, value in sections.items():
+        data[key] = value
+    return scenario_from_dict(data)
+
+
+def single_uav(start: list[float], goal: list[float], **planner: Any) -> dict[str, Any]:
+    """Raw data for one UAV, no obstacles, the classical field with the given parameters."""
+    return {
+        "sim": {"dt": 1e-4, "t_max": 5.0, "tol": 1e-3},
+        "uavs": {"start": [start], "gamma": [1.0]},
+        "formation": {"goal": goal},
+        "planner": {"name": "apf", **planner},
+    }
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)

@@ -1,0 +1,88 @@
+"""The command line as a user runs it: exit codes, files written, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+from conftest import DATA
+from swarmfield.cli import app
+from swarmfield.reproduce import scenario_path
+
+runner = CliRunner()
+GROUP3 = str(scenario_path("paper-4.1-group3.yaml"))
+
+
+def test_run_writes_results_and_exits_0_on_goal(tmp_path):
+    out = tmp_path / "demo"
+    res = runner.invoke(
+        app, ["run", GROUP3, "--out", str(out), "--set", "planner.controller.s=sign"]
+    )
+    assert res.exit_code == 0, res.output
+    assert "goal_reached" in res.output and f"wrote {out}" in res.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reached"] is True and summary["controller"] == "sign/fixed-time"
+    assert (out / "result.npz").exists() and (out / "scenario.yaml").exists()
+
+
+def test_run_exits_1_when_the_goal_is_not_reached(tmp_path):
+    res = runner.invoke(app, ["run", GROUP3, "--planner", "apf", "--set", "sim.t_max=0.2"])
+    assert res.exit_code == 1
+    assert "timeout" in res.output
+
+
+def test_quiet_prints_nothing():
+    res = runner.invoke(app, ["run", GROUP3, "-q", "--set", "sim.t_max=0.01"])
+    assert res.exit_code == 1 and res.output == ""
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["--set", "uavs.gamma=[1, 2]"], "uavs.gamma: has 2 values but there are 5 UAVs"),
+        (["--planner", "aapff"], "did you mean 'aapf'?"),
+        (["--set", "sim.dt"], "expected key.path=value"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(args, expected):
+    res = runner.invoke(app, ["run", GROUP3, *args])
+    assert res.exit_code == 2
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and expected in lines[0]
+
+
+def test_missing_scenario_file_exits_2(tmp_path):
+    res = runner.invoke(app, ["run", str(tmp_path / "none.yaml")])
+    assert res.exit_code == 2 and "cannot read" in res.output
+
+
+def test_validate_and_planners():
+    res = runner.invoke(app, ["validate", str(DATA / "issue-example.yaml")])
+    assert res.exit_code == 0 and "ok (5 UAVs, 2D, 1 obstacles, planner aapf)" in res.output
+    res = runner.invoke(app, ["planners"])
+    assert res.exit_code == 0 and "apf" in res.output and "aapf" in res.output
+
+
+def test_reproduce_complex_prints_ours_beside_the_paper(tmp_path):
+    res = runner.invoke(app, ["reproduce", "complex", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "0.131" in res.output and "complex-sat" in res.output
+    rows = json.loads((tmp_path / "comparison.json").read_text())
+    assert rows[0]["paper_t_end"] == 0.131 and rows[0]["status"] == "goal_reached"
+    assert (tmp_path / "complex-sat" / "summary.json").exists()
+
+
+def test_reproduce_unknown_experiment_exits_2():
+    res = runner.invoke(app, ["reproduce", "table3"])
+    assert res.exit_code == 2 and "expected one of ['table2', 'complex']" in res.output
+
+
+def test_console_script_is_installed():
+    res = subprocess.run(
+        [sys.executable, "-m", "swarmfield", "--help"], capture_output=True, text=True, check=False
+    )
+    assert res.returncode == 0 and "reproduce" in res.stdout

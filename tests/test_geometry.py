@@ -1,0 +1,105 @@
+"""Obstacle geometry: signed distances, normals as their gradients, nearest points, contacts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import Polygon as ShapelyPolygon
+
+from swarmfield.geometry import Circles, Polygon, World
+
+
+def fd_gradient(f, X, h=1e-6):
+    """Central finite-difference gradient of a scalar-per-row function ``f``."""
+    grad = np.zeros_like(X)
+    for k in range(X.shape[1]):
+        e = np.zeros(X.shape[1])
+        e[k] = h
+        grad[:, k] = (f(X + e) - f(X - e)) / (2 * h)
+    return grad
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_circle_distance_is_centre_distance_minus_radius(d, rng):
+    c = rng.normal(size=(3, d))
+    r = np.array([0.5, 1.0, 2.0])
+    X = rng.normal(scale=4, size=(50, d))
+    got = Circles(c, r).signed_distance(X)
+    want = np.array([[np.linalg.norm(x - c[j]) - r[j] for j in range(3)] for x in X])
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_circle_normal_is_distance_gradient_and_nearest_point_on_surface(d, rng):
+    circles = Circles(np.zeros((1, d)), np.array([1.5]))
+    X = rng.normal(scale=3, size=(40, d))
+    X = X[np.linalg.norm(X, axis=1) > 0.1]
+    which = np.zeros(len(X), dtype=np.intp)
+    n = circles.normal(X, which)
+    np.testing.assert_allclose(
+        n, fd_gradient(lambda P: circles.signed_distance(P)[:, 0], X), atol=1e-7
+    )
+    nearest = X - circles.signed_distance(X)[:, :1] * n
+    np.testing.assert_allclose(np.linalg.norm(nearest, axis=1), 1.5, atol=1e-12)
+
+
+SQUARE = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+U_SHAPE = np.array([[0, 0], [6, 0], [6, 6], [4, 6], [4, 2], [2, 2], [2, 6], [0, 6]], dtype=float)
+
+
+@pytest.mark.parametrize("vertices", [SQUARE, U_SHAPE, U_SHAPE[::-1]])
+def test_polygon_distance_matches_shapely_with_sign_inside(vertices, rng):
+    poly = Polygon(vertices)
+    ref = ShapelyPolygon(vertices)
+    X = rng.uniform(-2, 8, size=(400, 2))
+    got = poly.signed_distance(X)[:, 0]
+    points = shapely.points(X)
+    dist = shapely.distance(ref.exterior, points)
+    inside = shapely.contains(ref, points)
+    np.testing.assert_allclose(np.abs(got), dist, atol=1e-12)
+    np.testing.assert_array_equal(got < 0, inside)
+
+
+def test_polygon_distance_of_square_is_analytic():
+    poly = Polygon(SQUARE)
+    X = np.array([[3.0, 1.0], [1.0, 1.0], [1.0, 1.5], [3.0, 3.0], [-1.0, 1.0]])
+    np.testing.assert_allclose(
+        poly.signed_distance(X)[:, 0], [1.0, -1.0, -0.5, np.sqrt(2.0), 1.0], atol=1e-12
+    )
+
+
+def test_polygon_normal_is_distance_gradient_off_the_medial_axis(rng):
+    poly = Polygon(U_SHAPE)
+    X = rng.uniform(-2, 8, size=(300, 2))
+    grad = fd_gradient(lambda P: poly.signed_distance(P)[:, 0], X, h=1e-7)
+    n = poly.normal(X, np.zeros(len(X), dtype=np.intp))
+    # Where the nearest boundary feature switches (medial axis), the gradient jumps; FD across a
+    # jump is not a gradient. Keep the points where FD is a unit vector, i.e. smooth ones.
+    smooth = np.abs(np.linalg.norm(grad, axis=1) - 1.0) < 1e-5
+    assert smooth.sum() > 250
+    np.testing.assert_allclose(n[smooth], grad[smooth], atol=1e-5)
+    nearest = X - poly.signed_distance(X) * n
+    on_edge = shapely.distance(ShapelyPolygon(U_SHAPE).exterior, shapely.points(nearest))
+    np.testing.assert_allclose(on_edge, 0.0, atol=1e-9)
+
+
+def test_world_query_returns_pairs_within_radius_and_clearance(rng):
+    world = World(
+        [Circles(np.array([[0.0, 0.0], [5.0, 0.0]]), np.array([1.0, 0.5])), Polygon(SQUARE + 8)],
+        dim=2,
+    )
+    X = rng.uniform(-3, 12, size=(100, 2))
+    dense = world.signed_distance(X)
+    c = world.query(X, radius=2.0)
+    want = set(zip(*np.nonzero(dense < 2.0), strict=True))
+    assert set(zip(c.uav.tolist(), c.obstacle.tolist(), strict=True)) == want
+    np.testing.assert_allclose(c.dist, dense[c.uav, c.obstacle])
+    np.testing.assert_allclose(c.clearance, dense.min(axis=1))
+    np.testing.assert_allclose(np.linalg.norm(c.normal, axis=1), 1.0)
+
+
+def test_world_without_obstacles_has_infinite_clearance():
+    c = World([], dim=3).query(np.zeros((4, 3)), radius=1.0)
+    assert c.uav.size == 0 and c.normal.shape == (0, 3)
+    assert np.isinf(c.clearance).all()

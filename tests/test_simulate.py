@@ -1,0 +1,156 @@
+"""The simulation loop: stopping rules, statuses, optional guards, determinism, results on disk."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import PAPER_41, make, single_uav
+from swarmfield.result import Result, Status
+from swarmfield.scenario import apply_overrides, scenario_from_dict
+from swarmfield.simulate import simulate
+
+
+def through_circle(**sim):
+    """One UAV flying straight at a circle with no repulsion: it must hit it."""
+    data = single_uav(
+        [0.0, 0.0], [10.0, 0.0], k_att0=50.0, k_rep=0.0, controller={"s": "sign", "phi": "linear"}
+    )
+    data["obstacles"] = [{"circle": {"center": [5.0, 0.0], "radius": 1.0}}]
+    data["sim"].update(sim)
+    return scenario_from_dict(data)
+
+
+def test_same_scenario_and_seed_give_identical_results():
+    sc = make(sim={"dt": 1e-4, "t_max": 0.08})
+    a, b = simulate(sc), simulate(sc)
+    for name in Result.ARRAYS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.status == b.status and a.t_end == b.t_end
+
+
+def test_collision_stops_the_run():
+    r = simulate(through_circle())
+    assert r.status is Status.COLLISION and r.collisions == 1
+    assert r.min_obstacle_clearance <= 0
+    assert r.X[-1, 0, 0] >= 4.0  # at the surface of the circle, x = 4
+    assert "UAV 1 entered an obstacle" in r.message
+
+
+def test_collision_can_be_recorded_and_the_run_goes_on():
+    r = simulate(through_circle(collision="record"))
+    assert r.status is Status.GOAL_REACHED
+    assert r.collisions == 1 and r.min_obstacle_clearance == pytest.approx(-1.0, abs=0.03)
+
+
+def test_clearance_guard_keeps_uavs_out():
+    r = simulate(through_circle(min_clearance=0.2, t_max=0.2))
+    assert r.status is Status.TIMEOUT and r.collisions == 0
+    assert r.min_obstacle_clearance >= 0.2
+    assert r.min_obstacle_clearance < 0.21  # it did get close: the guard held it
+
+
+def test_step_cap_limits_every_displacement():
+    cap = 0.01
+    r = simulate(make(sim={"dt": 1e-4, "t_max": 0.05, "max_step": cap}))
+    steps = np.linalg.norm(np.diff(r.X, axis=0), axis=2)
+    assert steps.max() <= cap * (1 + 1e-12)
+    assert steps.max() > 0.99 * cap  # the cap was active
+
+
+def test_divergence_is_reported_with_its_step():
+    data = single_uav(
+        [0.0, 0.0], [5.0, 0.0], k_att0=100.0, controller={"s": "sign", "phi": "fixed-time"}
+    )
+    data["sim"].update(dt=0.05)
+    r = simulate(scenario_from_dict(data))
+    assert r.status is Status.DIVERGED
+    assert r.diverged_step is not None and 0 < r.diverged_step < 100
+    assert f"step {r.diverged_step}" in r.message
+    assert np.isfinite(r.X).all()  # the recorded frames stop before the blow-up
+
+
+def test_timeout_and_t_end_is_a_whole_number_of_steps():
+    r = simulate(make(sim={"dt": 1e-4, "t_max": 0.01}))
+    assert r.status is Status.TIMEOUT and r.steps == 100
+    assert r.t_end == pytest.approx(0.01)
+    assert r.t[-1] == r.t_end and len(r.t) == 101
+
+
+def test_record_every_subsamples_but_keeps_the_last_frame_and_exact_path():
+    full = simulate(make(sim={"dt": 1e-4, "t_max": 0.05}))
+    thin = simulate(make(sim={"dt": 1e-4, "t_max": 0.05, "record_every": 7}))
+    assert len(thin.t) == len(range(0, full.steps, 7)) + 1
+    np.testing.assert_array_equal(thin.X[-1], full.X[-1])
+    np.testing.assert_allclose(thin.path_length, full.path_length)
+    np.testing.assert_allclose(
+        full.path_length, np.linalg.norm(np.diff(full.X, axis=0), axis=2).sum(axis=0)
+    )
+
+
+def test_leader_goal_is_reached_with_small_deviation():
+    r = simulate(make())
+    assert r.status is Status.GOAL_REACHED
+    dev = np.linalg.norm(r.X[-1] - r.goals[-1], axis=1)
+    assert dev.max() < 0.01
+    prev = np.linalg.norm(r.X[-2] - r.goals[-2], axis=1)
+    assert prev.max() >= 0.01  # t_end is the first time it holds
+
+
+def test_save_and_load_round_trip(tmp_path):
+    r = simulate(make(sim={"dt": 1e-4, "t_max": 0.02}))
+    r.save(tmp_path / "run")
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [
+        "result.npz",
+        "scenario.yaml",
+        "summary.json",
+    ]
+    with np.load(tmp_path / "run" / "result.npz", allow_pickle=False) as data:
+        assert data["X"].shape == r.X.shape
+    back = Result.load(tmp_path / "run")
+    for name in Result.ARRAYS:
+        np.testing.assert_array_equal(getattr(back, name), getattr(r, name))
+    assert back.summary() == r.summary()
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    for key in (
+        "status",
+        "reached",
+        "t_end",
+        "steps",
+        "dt",
+        "planner",
+        "controller",
+        "leader_final_deviation",
+        "max_final_deviation",
+        "min_obstacle_clearance",
+        "min_uav_distance",
+        "collisions",
+        "path_length",
+        "reformation_time",
+        "wall_time_s",
+    ):
+        assert key in summary
+
+
+def test_a_failed_write_leaves_nothing_behind(tmp_path, monkeypatch):
+    r = simulate(make(sim={"dt": 1e-4, "t_max": 0.01}))
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez_compressed", broken)
+    with pytest.raises(OSError, match="disk full"):
+        r.save(tmp_path / "run")
+    assert list((tmp_path / "run").iterdir()) == []
+
+
+def test_planner_can_be_switched_and_apf_stalls_behind_the_obstacle():
+    """Classical APF on 4.1: the leader flies straight at the obstacle and stops in front of it
+    (the equilibrium of Fig. 3 case 1); AAPF's consensus coupling pulls it round."""
+    sc = scenario_from_dict(apply_overrides(PAPER_41, ["planner.name=apf", "sim.t_max=0.5"]))
+    r = simulate(sc)
+    assert r.status is Status.TIMEOUT
+    leader = r.X[-1, 0]
+    assert 21.5 < leader[0] < 24.5 and abs(leader[1] - 11.0) < 1e-9

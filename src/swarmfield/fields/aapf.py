@@ -1,8 +1,8 @@
 """Adaptive artificial potential field (paper section 3.2, eqs. 11-18).
 
-Conventions (see ``docs/equations.md``): ``X_gi`` are the virtual targets of eq. 2, held constant when
-differentiating; ``Y_i = X_i + D_i`` is the leader position UAV ``i`` implies, so the formation
-is in place exactly when all ``Y_i`` agree.
+Conventions (see ``docs/equations.md``): ``X_gi`` are the virtual targets of eq. 2, held
+constant when differentiating; ``Y_i = X_i + D_i`` is the leader position UAV ``i`` implies, so
+the formation is in place exactly when all ``Y_i`` agree.
 """
 
 from __future__ import annotations

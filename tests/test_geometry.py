@@ -103,3 +103,18 @@ def test_world_without_obstacles_has_infinite_clearance():
     c = World([], dim=3).query(np.zeros((4, 3)), radius=1.0)
     assert c.uav.size == 0 and c.normal.shape == (0, 3)
     assert np.isinf(c.clearance).all()
+
+
+def test_world_nearest_point_is_on_the_nearest_surface(rng):
+    world = World(
+        [Circles(np.array([[0.0, 0.0], [5.0, 0.0]]), np.array([1.0, 0.5])), Polygon(SQUARE + 8)],
+        dim=2,
+    )
+    X = rng.uniform(-3, 12, size=(200, 2))
+    which, rho, point = world.nearest(X)
+    dense = world.signed_distance(X)
+    np.testing.assert_array_equal(which, dense.argmin(axis=1))
+    np.testing.assert_allclose(rho, dense.min(axis=1))
+    np.testing.assert_allclose(np.linalg.norm(X - point, axis=1), np.abs(rho), atol=1e-12)
+    on_surface = world.signed_distance(point)[np.arange(len(X)), which]
+    np.testing.assert_allclose(on_surface, 0.0, atol=1e-9)

@@ -205,6 +205,22 @@ class World:
             clearance,
         )
 
+    def nearest(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each UAV's nearest obstacle: its index ``(n,)``, the signed distance ``rho`` ``(n,)``
+        and the nearest boundary point ``X_obs = X - rho grad rho`` ``(n, d)`` (eq. 6).
+
+        Requires at least one obstacle.
+        """
+        dist = self.signed_distance(X)
+        which = np.argmin(dist, axis=1)
+        rho = dist[np.arange(X.shape[0]), which]
+        normal = np.zeros_like(X)
+        for shape, offset in zip(self.shapes, self.offsets, strict=False):
+            mine = (which >= offset) & (which < offset + shape.count)
+            if mine.any():
+                normal[mine] = shape.normal(X[mine], which[mine] - offset)
+        return which, rho, X - rho[:, None] * normal
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Box around every obstacle, or ``None`` when there are none."""
         if not self.shapes:

@@ -167,6 +167,25 @@ def test_aapf_repulsion_at_the_goal_is_finite():
     assert np.isfinite(F).all()
 
 
+def slow_elements(world, x):
+    """(distance, unit normal) of every repulsion element seen from one point ``x``: circles
+    whole, polygon edges one by one (segment distance)."""
+    out = []
+    for shape in world.shapes:
+        if isinstance(shape, Polygon):
+            v = shape.vertices
+            for e in range(len(v)):
+                a, b = v[e], v[(e + 1) % len(v)]
+                s = np.clip(np.dot(x - a, b - a) / np.dot(b - a, b - a), 0, 1)
+                gap = x - (a + s * (b - a))
+                out.append((np.linalg.norm(gap), gap / np.linalg.norm(gap)))
+        else:
+            for o in range(shape.count):
+                gap = x - shape.centers[o]
+                out.append((np.linalg.norm(gap) - shape.radii[o], gap / np.linalg.norm(gap)))
+    return out
+
+
 def slow_resultant(X, goals, k, world):
     """Eq. 10 with eqs. 13-16, one UAV and one obstacle at a time, no vectorization."""
     n = X.shape[0]
@@ -177,15 +196,12 @@ def slow_resultant(X, goals, k, world):
         for j in range(n):
             f -= k[i] * a[i, j] * ((X[i] + OFFSETS[i]) - (X[j] + OFFSETS[j]))
         rho_g = np.linalg.norm(X[i] - goals[i])
-        for shape in world.shapes:
-            for o in range(shape.count):
-                rho = shape.signed_distance(X[i : i + 1])[0, o]
-                if rho >= RHO0:
-                    continue
-                grad = shape.normal(X[i : i + 1], np.array([o]))[0]
-                gap = 1 / rho - 1 / RHO0
-                f += K_REP * gap / rho**2 * rho_g**B * grad
-                f -= B / 2 * K_REP * gap**2 * rho_g ** (B - 1) * (X[i] - goals[i]) / rho_g
+        for rho, grad in slow_elements(world, X[i]):
+            if rho >= RHO0:
+                continue
+            gap = 1 / rho - 1 / RHO0
+            f += K_REP * gap / rho**2 * rho_g**B * grad
+            f -= B / 2 * K_REP * gap**2 * rho_g ** (B - 1) * (X[i] - goals[i]) / rho_g
         F[i] = f
     return F
 

@@ -7,7 +7,7 @@ import pytest
 import shapely
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from swarmfield.geometry import Circles, Polygon, World
+from swarmfield.geometry import Boxes, Circles, Polygon, World
 
 
 def fd_gradient(f, X, h=1e-6):
@@ -86,7 +86,10 @@ def test_polygon_normal_is_distance_gradient_off_the_medial_axis(rng):
 
 def test_world_query_returns_pairs_within_radius_and_clearance(rng):
     world = World(
-        [Circles(np.array([[0.0, 0.0], [5.0, 0.0]]), np.array([1.0, 0.5])), Polygon(SQUARE + 8)],
+        [
+            Circles(np.array([[0.0, 0.0], [5.0, 0.0]]), np.array([1.0, 0.5])),
+            Polygon(SQUARE + 8, field="nearest"),
+        ],
         dim=2,
     )
     X = rng.uniform(-3, 12, size=(100, 2))
@@ -118,3 +121,55 @@ def test_world_nearest_point_is_on_the_nearest_surface(rng):
     np.testing.assert_allclose(np.linalg.norm(X - point, axis=1), np.abs(rho), atol=1e-12)
     on_surface = world.signed_distance(point)[np.arange(len(X)), which]
     np.testing.assert_allclose(on_surface, 0.0, atol=1e-9)
+
+
+def test_polygon_edge_elements_are_segment_distances(rng):
+    poly = Polygon(U_SHAPE)
+    X = rng.uniform(-2, 8, size=(300, 2))
+    X = X[~shapely.contains(ShapelyPolygon(U_SHAPE), shapely.points(X))]
+    world = World([poly], dim=2)
+    c = world.query(X, radius=1.5)
+    edges = [shapely.LineString([U_SHAPE[k], U_SHAPE[(k + 1) % 8]]) for k in range(8)]
+    want = np.array([[shapely.distance(e, shapely.Point(x)) for e in edges] for x in X])
+    assert c.uav.size == int(np.sum(want < 1.5))
+    np.testing.assert_allclose(np.sort(c.dist), np.sort(want[want < 1.5]), atol=1e-12)
+    np.testing.assert_allclose(c.clearance, want.min(axis=1), atol=1e-12)
+
+
+def _repulsion_direction(field, points):
+    world = World([Polygon(U_SHAPE, field=field)], dim=2)
+    c = world.query(points, radius=3.0)
+    w = (1 / c.dist - 1 / 3.0) / c.dist**2
+    F = np.zeros_like(points)
+    np.add.at(F, c.uav, w[:, None] * c.normal)
+    return np.arctan2(F[:, 1], F[:, 0])
+
+
+def test_edge_field_is_smooth_across_an_inside_corner_where_nearest_jumps():
+    """Cross the bisector of the U's inside corner at (4, 2): the nearest-point repulsion turns
+    by 90 degrees in one step; the edge-sum repulsion turns smoothly."""
+    t = np.linspace(-0.3, 0.3, 61)
+    points = np.stack([3.6 + t, 2.4 + t], axis=1)  # across the bisector y - 2 = -(x - 4)
+    for field, limit in (("edges", np.radians(5)), ("nearest", None)):
+        turn = np.abs(np.diff(np.unwrap(_repulsion_direction(field, points))))
+        if limit is None:
+            assert turn.max() > np.radians(80)
+        else:
+            assert turn.max() < limit
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_box_distance_and_normal(d, rng):
+    lows, highs = np.zeros((1, d)), np.arange(1, d + 1, dtype=float)[None]
+    boxes = Boxes(lows, highs)
+    X = rng.uniform(-2, 5, size=(300, d))
+    rho = boxes.signed_distance(X)[:, 0]
+    clipped = np.clip(X, lows[0], highs[0])
+    outside = np.any(X != clipped, axis=1)
+    np.testing.assert_allclose(rho[outside], np.linalg.norm(X - clipped, axis=1)[outside])
+    inside_depth = np.minimum(X - lows[0], highs[0] - X).min(axis=1)
+    np.testing.assert_allclose(rho[~outside], -inside_depth[~outside])
+    grad = fd_gradient(lambda P: boxes.signed_distance(P)[:, 0], X, h=1e-7)
+    smooth = np.abs(np.linalg.norm(grad, axis=1) - 1.0) < 1e-5
+    n = boxes.normal(X, np.zeros(len(X), dtype=np.intp))
+    np.testing.assert_allclose(n[smooth], grad[smooth], atol=1e-5)

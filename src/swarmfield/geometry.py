@@ -29,6 +29,10 @@ class Shape(Protocol):
     3. ``normal(X, which)``: for ``(p, d)`` points and ``(p,)`` local obstacle indices, the unit
        gradient of the signed distance, ``(p, d)``; a zero vector where it is undefined.
     4. ``bounds()``: ``(lo, hi)``, each ``(d,)``, a box containing the shape.
+    5. ``elements(X, rho, radius)``: the repulsion elements closer than ``radius``, as
+       ``(uav, local obstacle, distance, normal)`` arrays; ``rho`` is ``signed_distance(X)``.
+       For convex shapes an element is the obstacle itself at its signed distance (eq. 9's
+       nearest point); a polygon may split into its edges (see :class:`Polygon`).
     """
 
     dim: int
@@ -39,6 +43,17 @@ class Shape(Protocol):
     def normal(self, X: np.ndarray, which: np.ndarray) -> np.ndarray: ...
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements: ...
+
+
+Elements = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _nearest_elements(shape: Shape, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
+    """Each obstacle of ``shape`` closer than ``radius`` is one element at its signed distance."""
+    i, j = np.nonzero(rho < radius)
+    return i, j, rho[i, j], shape.normal(X[i], j)
 
 
 def _unit(v: np.ndarray, norm: np.ndarray) -> np.ndarray:
@@ -77,36 +92,110 @@ class Circles:
         r = self.radii[:, None]
         return (self.centers - r).min(axis=0), (self.centers + r).max(axis=0)
 
+    def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
+        return _nearest_elements(self, X, rho, radius)
+
+
+class Boxes:
+    """Axis-aligned rectangles (2D) or boxes (3D), given by opposite corners.
+
+    Parameters
+    ----------
+    lows, highs
+        ``(m, d)`` minimum and maximum corners, ``highs > lows``.
+    """
+
+    def __init__(self, lows: np.ndarray, highs: np.ndarray) -> None:
+        self.lows = np.asarray(lows, dtype=float)
+        self.highs = np.asarray(highs, dtype=float)
+        self.centers = (self.lows + self.highs) / 2
+        self.half = (self.highs - self.lows) / 2
+        self.count, self.dim = self.centers.shape
+
+    def _excess(self, X: np.ndarray, which: np.ndarray | None = None) -> np.ndarray:
+        """``|X - c| - h``: per-axis distance outside each box's slab (negative inside)."""
+        if which is None:
+            return np.abs(X[:, None, :] - self.centers[None]) - self.half[None]
+        return np.abs(X - self.centers[which]) - self.half[which]
+
+    def signed_distance(self, X: np.ndarray) -> np.ndarray:
+        q = self._excess(X)
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+        inside = np.minimum(q.max(axis=-1), 0.0)
+        return outside + inside
+
+    def normal(self, X: np.ndarray, which: np.ndarray) -> np.ndarray:
+        q = self._excess(X, which)
+        side = np.sign(X - self.centers[which])
+        out = np.maximum(q, 0.0)
+        norm = np.linalg.norm(out, axis=1)
+        grad = side * _unit(out, norm)
+        inner = norm == 0
+        if inner.any():  # inside or on the surface: the nearest face's axis
+            axis = np.argmax(q[inner], axis=1)
+            g = np.zeros((int(inner.sum()), X.shape[1]))
+            g[np.arange(g.shape[0]), axis] = side[inner, axis]
+            grad[inner] = g
+        return grad
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.lows.min(axis=0), self.highs.max(axis=0)
+
+    def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
+        return _nearest_elements(self, X, rho, radius)
+
 
 class Polygon:
     """A simple polygon in 2D; the distance is the exact distance to its boundary.
+
+    The repulsion of a polygon can be defined two ways (``field``):
+
+    ``"nearest"``
+        The paper's eq. 9 read literally: one element at the nearest boundary point. For a
+        concave polygon (a U) the nearest point jumps from one wall to the other across the
+        bisector of every inside corner, so the repulsion turns by the corner angle in one step:
+        a UAV pushed into the corner chatters across the bisector while only one wall at a time
+        holds it off, creeps into the corner and is thrown out when the clearance is tiny.
+    ``"edges"`` (default)
+        Every edge is an element at its own (unsigned) segment distance, so the repulsion is the
+        sum over the walls near the UAV. Each term is smooth outside its edge, so the sum is
+        smooth everywhere outside the polygon; in an inside corner both walls push, along the
+        bisector. It is the gradient of the summed edge potentials, as eq. 10 sums obstacles.
 
     Parameters
     ----------
     vertices
         ``(k, 2)`` vertices in order (either orientation), ``k >= 3``, not repeating the first.
+    field
+        ``"edges"`` or ``"nearest"``, as above.
     """
 
     dim = 2
     count = 1
 
-    def __init__(self, vertices: np.ndarray) -> None:
+    def __init__(self, vertices: np.ndarray, field: str = "edges") -> None:
+        if field not in ("edges", "nearest"):
+            raise ValueError(f"field: expected 'edges' or 'nearest', got {field!r}")
+        self.field = field
         self.vertices = np.asarray(vertices, dtype=float)
         self._a = self.vertices
         self._b = np.roll(self.vertices, -1, axis=0)
         self._ab = self._b - self._a
         self._ab2 = np.einsum("kd,kd->k", self._ab, self._ab)
 
-    def _nearest_on_boundary(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest boundary point ``(n, 2)`` and its distance ``(n,)``."""
+    def _edge_gaps(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``X`` minus its foot on every edge ``(n, k, 2)``, and the squared lengths ``(n, k)``."""
         ax = X[:, None, :] - self._a[None, :, :]
         s = np.clip(np.einsum("nkd,kd->nk", ax, self._ab) / self._ab2, 0.0, 1.0)
-        foot = self._a[None] + s[..., None] * self._ab[None]
-        gap = X[:, None, :] - foot
-        d2 = np.einsum("nkd,nkd->nk", gap, gap)
-        edge = np.argmin(d2, axis=1)
+        gap = ax - s[..., None] * self._ab[None]
+        return gap, np.einsum("nkd,nkd->nk", gap, gap)
+
+    def _nearest_on_boundary(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest boundary point ``(n, 2)`` and its distance ``(n,)``."""
+        gap, d2 = self._edge_gaps(X)
         rows = np.arange(X.shape[0])
-        return foot[rows, edge], np.sqrt(d2[rows, edge])
+        edge = np.argmin(d2, axis=1)
+        return X - gap[rows, edge], np.sqrt(d2[rows, edge])
 
     def _inside(self, X: np.ndarray) -> np.ndarray:
         """Even-odd rule, vectorized over points and edges."""
@@ -132,17 +221,29 @@ class Polygon:
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self.vertices.min(axis=0), self.vertices.max(axis=0)
 
+    def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
+        if self.field == "nearest":
+            return _nearest_elements(self, X, rho, radius)
+        near = np.flatnonzero(rho[:, 0] < radius)
+        gap, d2 = self._edge_gaps(X[near])
+        sign = np.where(rho[near, 0] < 0, -1.0, 1.0)
+        i, e = np.nonzero(d2 < radius**2)
+        dist = np.sqrt(d2[i, e])
+        normal = sign[i, None] * _unit(gap[i, e], dist)
+        return near[i], np.zeros_like(i), sign[i] * dist, normal
+
 
 @dataclass(frozen=True)
 class Contacts:
-    """UAV-obstacle pairs closer than a query radius.
+    """Repulsion elements closer than a query radius: one per UAV-obstacle pair, or one per
+    UAV-edge pair for polygons with edge fields.
 
     Attributes
     ----------
     uav, obstacle
         ``(p,)`` indices of the pair (obstacles numbered in scenario order).
     dist
-        ``(p,)`` signed distance ``rho`` of the UAV to the obstacle surface.
+        ``(p,)`` distance ``rho`` of the UAV to the element (negative inside an obstacle).
     normal
         ``(p, d)`` unit vector ``d rho / d X``, pointing away from the obstacle.
     clearance
@@ -181,19 +282,19 @@ class World:
         return np.concatenate([s.signed_distance(X) for s in self.shapes], axis=1)
 
     def query(self, X: np.ndarray, radius: float) -> Contacts:
-        """Pairs with ``rho < radius``, with their normals, and every UAV's clearance."""
+        """Repulsion elements with ``rho < radius``, their normals, and every UAV's clearance."""
         n = X.shape[0]
         uav, obstacle, dist, normal = [], [], [], []
         clearance = np.full(n, np.inf)
         for shape, offset in zip(self.shapes, self.offsets, strict=False):
             rho = shape.signed_distance(X)
             np.minimum(clearance, rho.min(axis=1), out=clearance)
-            i, j = np.nonzero(rho < radius)
+            i, j, rho_ij, normal_ij = shape.elements(X, rho, radius)
             if i.size:
                 uav.append(i)
                 obstacle.append(j + offset)
-                dist.append(rho[i, j])
-                normal.append(shape.normal(X[i], j))
+                dist.append(rho_ij)
+                normal.append(normal_ij)
         if not uav:
             empty = np.zeros(0, dtype=np.intp)
             return Contacts(empty, empty, np.zeros(0), np.zeros((0, self.dim)), clearance)

@@ -17,8 +17,9 @@ rejected with a "did you mean" hint, and every problem is reported as one line n
     ``goal`` (the leader's target ``X_g1``), ``offsets`` (``D_i`` of eq. 2, leader first and zero)
     and ``edges`` (undirected communication links, 1-based; the graph must be connected).
 ``obstacles``
-    A list of ``{circle: {center, radius}}`` (``sphere`` is the same shape, for 3D readers) and
-    ``{polygon: {vertices}}`` (2D, simple).
+    A list of ``{circle: {center, radius}}`` (``sphere`` is the same shape, for 3D readers),
+    ``{box: {min, max}}`` (axis-aligned rectangle or box) and ``{polygon: {vertices}}`` (2D,
+    simple).
 ``planner``
     ``name`` (see :data:`swarmfield.planners.PLANNERS`) and the field parameters; each planner uses
     the ones its docstring names, so switching planners keeps the same parameters.
@@ -32,6 +33,7 @@ from __future__ import annotations
 
 import difflib
 from functools import cached_property
+from itertools import groupby
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -45,7 +47,7 @@ from swarmfield import topology
 from swarmfield.control import Controller
 from swarmfield.errors import ScenarioError
 from swarmfield.formation import Formation
-from swarmfield.geometry import Circles, Polygon, Shape, World
+from swarmfield.geometry import Boxes, Circles, Polygon, Shape, World
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
@@ -112,6 +114,13 @@ class CircleSpec(_Section):
     radius: Positive
 
 
+class BoxSpec(_Section):
+    """An axis-aligned rectangle (2D) or box (3D) between two opposite corners."""
+
+    min: Point
+    max: Point
+
+
 class PolygonSpec(_Section):
     """A simple polygon, 2D only."""
 
@@ -123,21 +132,25 @@ class ObstacleSpec(_Section):
 
     circle: CircleSpec | None = None
     sphere: CircleSpec | None = None
+    box: BoxSpec | None = None
     polygon: PolygonSpec | None = None
 
     @model_validator(mode="after")
     def _one_shape(self) -> ObstacleSpec:
-        given = [k for k in ("circle", "sphere", "polygon") if getattr(self, k) is not None]
+        given = [k for k in SHAPE_KEYS if getattr(self, k) is not None]
         if len(given) != 1:
             raise ValueError(
-                f"give exactly one shape (circle, sphere or polygon), got {given or 'none'}"
+                f"give exactly one shape ({', '.join(SHAPE_KEYS)}), got {given or 'none'}"
             )
         return self
 
     @property
-    def shape(self) -> CircleSpec | PolygonSpec:
+    def shape(self) -> CircleSpec | BoxSpec | PolygonSpec:
         """The one shape this entry holds."""
-        return self.circle or self.sphere or self.polygon  # type: ignore[return-value]
+        return next(getattr(self, k) for k in SHAPE_KEYS if getattr(self, k) is not None)
+
+
+SHAPE_KEYS = ("circle", "sphere", "box", "polygon")
 
 
 class ControllerSpec(_Section):
@@ -160,6 +173,7 @@ class PlannerSpec(_Section):
     rho_g: Positive = 0.2
     h: PerUAV = [1.0]
     tau: PerUAV = [1.0]
+    polygon_field: Literal["edges", "nearest"] = "edges"
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
 
     @model_validator(mode="after")
@@ -217,20 +231,24 @@ class Scenario(_Section):
 
     @cached_property
     def world(self) -> World:
-        """The obstacles as geometry; consecutive circles share one vectorized shape."""
+        """The obstacles as geometry; consecutive circles (or boxes) share one vectorized shape,
+        so obstacle numbers stay those of the scenario."""
         shapes: list[Shape] = []
-        circles: list[CircleSpec] = []
-        for spec in self.obstacles:
-            shape = spec.shape
-            if isinstance(shape, CircleSpec):
-                circles.append(shape)
-                continue
-            if circles:
-                shapes.append(_circles(circles))
-                circles = []
-            shapes.append(Polygon(np.array(shape.vertices, dtype=float)))
-        if circles:
-            shapes.append(_circles(circles))
+        for kind, group in groupby((spec.shape for spec in self.obstacles), key=type):
+            specs = list(group)
+            if kind is CircleSpec:
+                shapes.append(
+                    Circles(
+                        np.array([c.center for c in specs]), np.array([c.radius for c in specs])
+                    )
+                )
+            elif kind is BoxSpec:
+                shapes.append(
+                    Boxes(np.array([b.min for b in specs]), np.array([b.max for b in specs]))
+                )
+            else:
+                field = self.planner.polygon_field
+                shapes += [Polygon(np.array(p.vertices, dtype=float), field) for p in specs]
         return World(shapes, self.dim)
 
     @cached_property
@@ -242,10 +260,6 @@ class Scenario(_Section):
     def per_uav(self, field: str) -> np.ndarray:
         """A per-UAV planner parameter (``h`` or ``tau``) as an ``(n,)`` array."""
         return _per_uav(getattr(self.planner, field), self.n)
-
-
-def _circles(specs: list[CircleSpec]) -> Circles:
-    return Circles(np.array([c.center for c in specs]), np.array([c.radius for c in specs]))
 
 
 def _per_uav(values: list[float], n: int) -> np.ndarray:
@@ -327,6 +341,12 @@ def _check(sc: Scenario) -> None:
         shape = spec.shape
         if isinstance(shape, CircleSpec):
             same_dim(shape.center, f"obstacles[{k}].center")
+            continue
+        if isinstance(shape, BoxSpec):
+            same_dim(shape.min, f"obstacles[{k}].box.min")
+            same_dim(shape.max, f"obstacles[{k}].box.max")
+            if not all(hi > lo for lo, hi in zip(shape.min, shape.max, strict=True)):
+                raise ScenarioError(f"obstacles[{k}].box: max must exceed min on every axis")
             continue
         where = f"obstacles[{k}].polygon"
         if d != 2:

@@ -48,8 +48,10 @@ def test_collision_can_be_recorded_and_the_run_goes_on():
 def test_clearance_guard_keeps_uavs_out():
     r = simulate(through_circle(min_clearance=0.2, t_max=0.2))
     assert r.status is Status.TIMEOUT and r.collisions == 0
-    assert r.min_obstacle_clearance >= 0.2
-    assert r.min_obstacle_clearance < 0.21  # it did get close: the guard held it
+    from swarmfield.simulate import GUARD_SLACK
+
+    assert r.min_obstacle_clearance >= 0.2 - r.steps * GUARD_SLACK
+    assert r.min_obstacle_clearance < 0.201  # it did get close: the guard held it
 
 
 def test_step_cap_limits_every_displacement():
@@ -154,3 +156,32 @@ def test_planner_can_be_switched_and_apf_stalls_behind_the_obstacle():
     assert r.status is Status.TIMEOUT
     leader = r.X[-1, 0]
     assert 21.5 < leader[0] < 24.5 and abs(leader[1] - 11.0) < 1e-9
+
+
+def test_guard_never_lets_a_fast_uav_through_a_thin_wall(rng):
+    """Steps far longer than the wall is thick: the swept path is checked, not its end."""
+    from swarmfield.geometry import Boxes, World
+    from swarmfield.simulate import guard_steps
+
+    world = World([Boxes(np.array([[4.9, -50.0]]), np.array([5.1, 50.0]))], dim=2)
+    X = np.column_stack([rng.uniform(0, 4.5, 200), rng.uniform(-5, 5, 200)])
+    dX = np.column_stack([rng.uniform(1, 50, 200), rng.uniform(-3, 3, 200)])
+    clearance = world.signed_distance(X).min(axis=1)
+    safe = guard_steps(world, X, dX, clearance, level=0.05)
+    end = X + safe
+    assert (end[:, 0] < 4.9).all()  # still on the near side
+    assert world.signed_distance(end).min() >= 0.05 - 1e-8
+    # The step keeps its direction and is shortened only as far as needed (within 1 %).
+    np.testing.assert_allclose(safe[:, 0] * dX[:, 1] - safe[:, 1] * dX[:, 0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(end[:, 0], np.minimum(X[:, 0] + dX[:, 0], 4.85), rtol=0.01)
+
+
+def test_guard_leaves_steps_clear_of_obstacles_unchanged(rng):
+    from swarmfield.geometry import Circles, World
+    from swarmfield.simulate import guard_steps
+
+    world = World([Circles(np.zeros((1, 2)), np.array([1.0]))], dim=2)
+    X = np.array([[5.0, 0.0], [0.0, 3.0]])
+    dX = np.array([[1.0, 0.0], [0.0, 0.5]])
+    clearance = world.signed_distance(X).min(axis=1)
+    np.testing.assert_array_equal(guard_steps(world, X, dX, clearance, 0.1), dX)

@@ -17,14 +17,18 @@ import time
 
 import numpy as np
 
+from swarmfield.geometry import World
 from swarmfield.planners import make_planner
 from swarmfield.result import Result, Status
 from swarmfield.scenario import Scenario
 
 #: A UAV farther than this many scene sizes outside the scene's bounding box has blown up.
 BLOWUP_FACTOR = 100.0
-#: How many times the clearance guard halves a step before holding the UAV still.
-GUARD_HALVINGS = 8
+#: Sphere-tracing iterations of the clearance guard per step.
+GUARD_ITERATIONS = 32
+#: How far below its floor the guard lets a UAV come in one step (so a UAV at its floor can
+#: still move away: the room it has doubles with every sphere-tracing iteration).
+GUARD_SLACK = 1e-9
 
 
 def _scene_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -39,24 +43,35 @@ def _scene_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     return lo - margin, hi + margin
 
 
-def _guard(scenario: Scenario, X: np.ndarray, dX: np.ndarray, clearance: np.ndarray) -> np.ndarray:
-    """Shorten steps that would end closer than ``sim.min_clearance`` to an obstacle.
+def guard_steps(
+    world: World, X: np.ndarray, dX: np.ndarray, clearance: np.ndarray, level: float
+) -> np.ndarray:
+    """Shorten steps so no UAV comes closer than ``level`` to an obstacle on its way.
 
-    A UAV whose step ends inside the guard distance and closer than it started has its step
-    halved until it is outside, at most :data:`GUARD_HALVINGS` times, then held still.
+    Sphere tracing along each step: a UAV whose clearance is ``c`` can move ``c - floor`` in
+    any direction without coming closer than ``floor``; it advances by that much, up to
+    :data:`GUARD_ITERATIONS` times, and stops where it can no longer advance. The floor is
+    ``level``, or the clearance at the start of the step for a UAV already closer (it may move
+    along or away, not closer), less a slack of :data:`GUARD_SLACK` that lets it leave. The
+    whole segment is checked, not just its end, so no step can pass through a thin wall, and a
+    UAV that starts outside every obstacle stays outside, whatever its speed.
     """
-    guard = scenario.sim.min_clearance
-    world = scenario.world
-    dX = dX.copy()
-    for _ in range(GUARD_HALVINGS):
-        after = world.signed_distance(X + dX).min(axis=1)
-        bad = (after < guard) & (after < clearance)
-        if not bad.any():
-            return dX
-        dX[bad] *= 0.5
-    after = world.signed_distance(X + dX).min(axis=1)
-    dX[(after < guard) & (after < clearance)] = 0.0
-    return dX
+    length = np.linalg.norm(dX, axis=1)
+    floor = np.minimum(level, np.maximum(clearance, 0.0)) - GUARD_SLACK
+    travelled = np.where(length <= clearance - floor, length, 0.0)
+    active = np.flatnonzero(travelled < length)
+    direction = dX[active] / length[active, None]
+    for _ in range(GUARD_ITERATIONS):
+        if active.size == 0:
+            break
+        here = X[active] + travelled[active, None] * direction
+        room = world.signed_distance(here).min(axis=1) - floor[active]
+        moving = room > 1e-12 * (1.0 + length[active])
+        travelled[active] = np.minimum(travelled[active] + np.maximum(room, 0.0), length[active])
+        keep = moving & (travelled[active] < length[active])
+        active, direction = active[keep], direction[keep]
+    scale = np.divide(travelled, length, out=np.zeros_like(length), where=length > 0)
+    return dX * scale[:, None]
 
 
 def simulate(scenario: Scenario) -> Result:
@@ -128,7 +143,7 @@ def simulate(scenario: Scenario) -> Result:
             norm = np.linalg.norm(dX, axis=1, keepdims=True)
             dX *= np.minimum(1.0, sim.max_step / np.maximum(norm, 1e-300))
         if sim.min_clearance is not None:
-            dX = _guard(scenario, X, dX, step.clearance)
+            dX = guard_steps(scenario.world, X, dX, step.clearance, sim.min_clearance)
         X = X + dX
         k += 1
         if not (np.isfinite(X).all() and (X >= lo).all() and (X <= hi).all()):

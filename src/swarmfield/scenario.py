@@ -9,7 +9,8 @@ rejected with a "did you mean" hint, and every problem is reported as one line n
     ``dt`` (Euler step), ``t_max``, ``tol`` (goal tolerance on ``max_i ||X_i - X_gi||``),
     ``collision`` (``stop`` or ``record``), ``max_step`` (cap on a UAV's displacement per step),
     ``min_clearance`` (guard: a step is shortened where its path would come closer than this to
-    an obstacle, see :func:`swarmfield.simulate.guard_steps`), ``record_every`` (keep every k-th step in the result).
+    an obstacle, see :func:`swarmfield.simulate.guard_steps`), ``record_every`` (keep every
+    k-th step in the result).
 ``uavs``
     ``start`` (``n`` points, UAV 1 the leader) and ``gamma`` (controller gains, one per UAV or one
     for all).

@@ -6,6 +6,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from swarmfield.escape import escape_counts
+
 if TYPE_CHECKING:
     from swarmfield.result import Result
 
@@ -64,6 +66,7 @@ def summary(result: Result) -> dict[str, Any]:
     sc = result.scenario
     dev = final_deviation(result)
     clearance = result.min_obstacle_clearance
+    escapes, failures = escape_counts(result.events)
     return {
         "scenario": sc.name,
         "status": result.status.value,
@@ -84,6 +87,8 @@ def summary(result: Result) -> dict[str, Any]:
         "collisions": result.collisions,
         "path_length": result.path_length.tolist(),
         "reformation_time": reformation_time(result),
+        "escapes": escapes,
+        "escape_failures": failures,
         "diverged_step": result.diverged_step,
         "events": result.events,
         "wall_time_s": result.wall_time_s,

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from swarmfield.escape import Escape
 from swarmfield.fields import aapf, apf
 from swarmfield.geometry import Contacts
 
@@ -54,11 +55,40 @@ class Step:
     in_zone: np.ndarray
 
 
+@dataclass(frozen=True)
+class Field:
+    """A potential field evaluated at one configuration; arrays ``(n, d)`` or ``(n,)``.
+
+    Attributes
+    ----------
+    goals
+        Virtual targets ``X_gi``.
+    contacts
+        Repulsion elements within ``rho0``.
+    in_zone
+        Inside some obstacle's influence radius.
+    attraction, repulsion
+        The raw attractive and repulsive forces; their sum is the resultant (eq. 10).
+    """
+
+    goals: np.ndarray
+    contacts: Contacts
+    in_zone: np.ndarray
+    attraction: np.ndarray
+    repulsion: np.ndarray
+
+
 class Planner(ABC):
-    """Base class; see the module docstring for the contract."""
+    """Base class; see the module docstring for the contract.
+
+    Subclasses define the field (:meth:`evaluate`, :meth:`potential`) and may smooth the
+    resultant (:meth:`smooth`); setting ``deflected`` to ``True`` or ``False`` adds the
+    deflected or plain annealing escape of :mod:`swarmfield.escape`.
+    """
 
     name: ClassVar[str]
     uses: ClassVar[tuple[str, ...]]
+    deflected: ClassVar[bool | None] = None
 
     def __init__(self, scenario: Scenario, rng: np.random.Generator) -> None:
         self.scenario = scenario
@@ -69,18 +99,40 @@ class Planner(ABC):
         self.controller = scenario.controller
         self.rng = rng
         self.events: list[dict[str, Any]] = []
+        self.escape = (
+            None
+            if self.deflected is None
+            else Escape(self, scenario.escape_settings, deflected=self.deflected)
+        )
 
     def contacts(self, X: np.ndarray) -> Contacts:
-        """UAV-obstacle pairs within ``rho0``."""
+        """Repulsion elements within ``rho0``."""
         return self.world.query(X, self.params.rho0)
 
     @abstractmethod
-    def step(self, t: float, X: np.ndarray) -> Step:
-        """Velocities at time ``t`` for positions ``X``."""
+    def evaluate(self, X: np.ndarray) -> Field:
+        """The field at positions ``X``."""
 
     @abstractmethod
-    def potential(self, X: np.ndarray) -> np.ndarray:
-        """Each UAV's potential ``U`` at positions ``X``, ``(n,)``."""
+    def potential(self, X: np.ndarray, part: str = "total") -> np.ndarray:
+        """Each UAV's potential ``U`` at positions ``X``, ``(n,)``: ``part="total"`` or only
+        the ``"repulsive"`` part."""
+
+    def smooth(self, force: np.ndarray) -> np.ndarray:
+        """The force the controller acts on; the raw resultant unless a subclass smooths it."""
+        return force
+
+    def restart_smoothing(self, uavs: np.ndarray) -> None:  # noqa: B027 (a no-op by default)
+        """Forget the smoothing memory of these UAVs (after an escape); none without smoothing."""
+
+    def step(self, t: float, X: np.ndarray) -> Step:
+        """Velocities at time ``t`` for positions ``X``."""
+        field = self.evaluate(X)
+        force = self.smooth(field.attraction + field.repulsion)
+        u = self.controller(force, self.gamma)
+        if self.escape is not None:
+            u = self.escape.update(t, X, field, u)
+        return Step(u, force, field.goals, field.contacts.clearance, field.in_zone)
 
 
 class APF(Planner):
@@ -90,23 +142,27 @@ class APF(Planner):
     """
 
     name = "apf"
-    uses = ("k_att0", "k_rep", "rho0", "controller")
+    uses = ("k_att0", "k_rep", "rho0", "polygon_field", "controller")
 
-    def step(self, t: float, X: np.ndarray) -> Step:
+    def evaluate(self, X: np.ndarray) -> Field:
         p = self.params
         goals = self.formation.targets(X)
         c = self.contacts(X)
-        force = apf.attraction(X, goals, p.k_att0) + apf.repulsion(c, X.shape[0], p.k_rep, p.rho0)
-        in_zone = c.clearance < p.rho0
-        return Step(self.controller(force, self.gamma), force, goals, c.clearance, in_zone)
-
-    def potential(self, X: np.ndarray) -> np.ndarray:
-        p = self.params
-        goals = self.formation.targets(X)
-        c = self.contacts(X)
-        return apf.attraction_potential(X, goals, p.k_att0) + apf.repulsion_potential(
-            c, X.shape[0], p.k_rep, p.rho0
+        return Field(
+            goals,
+            c,
+            c.clearance < p.rho0,
+            apf.attraction(X, goals, p.k_att0),
+            apf.repulsion(c, X.shape[0], p.k_rep, p.rho0),
         )
+
+    def potential(self, X: np.ndarray, part: str = "total") -> np.ndarray:
+        p = self.params
+        goals = self.formation.targets(X)
+        rep = apf.repulsion_potential(self.contacts(X), X.shape[0], p.k_rep, p.rho0)
+        if part == "repulsive":
+            return rep
+        return apf.attraction_potential(X, goals, p.k_att0) + rep
 
 
 class AAPF(Planner):
@@ -115,16 +171,28 @@ class AAPF(Planner):
     """
 
     name = "aapf"
-    uses = ("k_att0", "k_rep", "rho0", "alpha", "b", "rho_g", "h", "tau", "controller")
+    uses = (
+        "k_att0",
+        "k_rep",
+        "rho0",
+        "alpha",
+        "b",
+        "rho_g",
+        "h",
+        "tau",
+        "polygon_field",
+        "controller",
+    )
 
     def __init__(self, scenario: Scenario, rng: np.random.Generator) -> None:
         super().__init__(scenario, rng)
         self.h = scenario.per_uav("h")
         self.tau = scenario.per_uav("tau")
         self._smoothed: np.ndarray | None = None
+        self._restart = np.zeros(scenario.n, dtype=bool)
 
-    def _field(self, X: np.ndarray) -> tuple[np.ndarray, Contacts, np.ndarray, np.ndarray]:
-        """Targets, contacts, zone flags and adaptive gains at ``X``."""
+    def _gains(self, X: np.ndarray) -> tuple[np.ndarray, Contacts, np.ndarray, np.ndarray]:
+        """Targets, contacts, zone flags and adaptive gains (eq. 18) at ``X``."""
         p = self.params
         goals = self.formation.targets(X)
         c = self.contacts(X)
@@ -133,37 +201,64 @@ class AAPF(Planner):
         k = aapf.adaptive_gain(in_zone, rho_g, p.k_att0, self.h, self.tau, p.rho_g)
         return goals, c, in_zone, k
 
-    def resultant(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, Contacts, np.ndarray]:
-        """Raw resultant force ``F`` (eq. 10 with eqs. 13-16), targets, contacts, zone flags."""
+    def evaluate(self, X: np.ndarray) -> Field:
         p = self.params
-        goals, c, in_zone, k = self._field(X)
+        goals, c, in_zone, k = self._gains(X)
         f = self.formation
-        force = aapf.formation_attraction(X, goals, f.offsets, f.laplacian, k) + aapf.repulsion(
-            c, X, goals, p.k_rep, p.rho0, p.b
+        return Field(
+            goals,
+            c,
+            in_zone,
+            aapf.formation_attraction(X, goals, f.offsets, f.laplacian, k),
+            aapf.repulsion(c, X, goals, p.k_rep, p.rho0, p.b),
         )
-        return force, goals, c, in_zone
 
-    def step(self, t: float, X: np.ndarray) -> Step:
-        force, goals, c, in_zone = self.resultant(X)
+    def smooth(self, force: np.ndarray) -> np.ndarray:
+        """Eq. 17: ``F' = alpha F'_prev + (1 - alpha) F``, starting from ``F'(0) = F(0)``."""
         a = self.params.alpha
         if self._smoothed is None:
             self._smoothed = force
         else:
             self._smoothed = a * self._smoothed + (1.0 - a) * force
-        u = self.controller(self._smoothed, self.gamma)
-        return Step(u, self._smoothed, goals, c.clearance, in_zone)
+            self._smoothed[self._restart] = force[self._restart]
+            self._restart[:] = False
+        return self._smoothed
 
-    def potential(self, X: np.ndarray) -> np.ndarray:
+    def restart_smoothing(self, uavs: np.ndarray) -> None:
+        self._restart[uavs] = True
+
+    def potential(self, X: np.ndarray, part: str = "total") -> np.ndarray:
         p = self.params
-        goals, c, _, k = self._field(X)
+        goals, c, _, k = self._gains(X)
+        rep = aapf.repulsion_potential(c, X, goals, p.k_rep, p.rho0, p.b)
+        if part == "repulsive":
+            return rep
         f = self.formation
-        return aapf.formation_potential(
-            X, goals, f.offsets, f.directed_edges, k
-        ) + aapf.repulsion_potential(c, X, goals, p.k_rep, p.rho0, p.b)
+        return aapf.formation_potential(X, goals, f.offsets, f.directed_edges, k) + rep
+
+
+ESCAPE_USES = ("escape",)
+
+
+class SAAPF(APF):
+    """SA-APF, the common baseline: classical APF plus plain simulated annealing from local
+    minima (random candidates, Metropolis rule eq. 20, cooling eq. 21)."""
+
+    name = "sa-apf"
+    uses = APF.uses + ESCAPE_USES
+    deflected = False
+
+
+class DSAAAPF(AAPF):
+    """DSA-AAPF, the paper's method: AAPF plus the deflected annealing escape (eqs. 20-23)."""
+
+    name = "dsa-aapf"
+    uses = AAPF.uses + ESCAPE_USES
+    deflected = True
 
 
 #: Planner classes by name; a scenario's ``planner.name`` must be a key.
-PLANNERS: dict[str, type[Planner]] = {cls.name: cls for cls in (APF, AAPF)}
+PLANNERS: dict[str, type[Planner]] = {cls.name: cls for cls in (APF, AAPF, SAAPF, DSAAAPF)}
 
 
 def make_planner(scenario: Scenario, rng: np.random.Generator) -> Planner:

@@ -47,6 +47,7 @@ from shapely.validation import explain_validity
 from swarmfield import topology
 from swarmfield.control import Controller
 from swarmfield.errors import ScenarioError
+from swarmfield.escape import EscapeSettings
 from swarmfield.formation import Formation
 from swarmfield.geometry import Boxes, Circles, Polygon, Shape, World
 
@@ -162,6 +163,34 @@ class ControllerSpec(_Section):
     mode: Literal["componentwise", "direction"] = "componentwise"
 
 
+class EscapeSpec(_Section):
+    """``planner.escape``: local-minimum detection and annealing (see :mod:`swarmfield.escape`).
+
+    Angles are in degrees. Used by ``sa-apf`` and ``dsa-aapf``.
+    """
+
+    window: Positive = 0.01
+    stall_distance: Positive = 0.1
+    goal_margin: NonNegative = 0.5
+    t0: Positive = 10.0
+    beta: Annotated[float, Field(gt=0, lt=1)] = 0.99
+    t_min: Positive = 1e-3
+    max_iterations: Annotated[int, Field(ge=1)] = 2000
+    max_attempts: Annotated[int, Field(ge=1)] = 5
+    step: Positive = 0.3
+    step_mode: Literal["fixed", "controller"] = "fixed"
+    clearance: Positive = 0.1
+    min_distance: NonNegative = 1.5
+    c: Annotated[float, Field(gt=1)] = 1.28
+    theta0: Annotated[float, Field(gt=0, le=180)] = 80.0
+    max_rotation: Annotated[float, Field(gt=0, le=180)] | None = 10.0
+    direction_rule: Literal["cross", "angles"] = "cross"
+    energy: Literal["total", "repulsive"] = "repulsive"
+    slide: bool = True
+    with_repulsion: bool = True
+    escape_test: Literal["sight", "angle"] = "sight"
+
+
 class PlannerSpec(_Section):
     """The ``planner`` section; defaults are the paper's section 4.2 values where it gives them."""
 
@@ -176,6 +205,7 @@ class PlannerSpec(_Section):
     tau: PerUAV = [1.0]
     polygon_field: Literal["edges", "nearest"] = "edges"
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
+    escape: EscapeSpec = Field(default_factory=EscapeSpec)
 
     @model_validator(mode="after")
     def _known_planner(self) -> PlannerSpec:
@@ -257,6 +287,18 @@ class Scenario(_Section):
         """The controller of eq. 19."""
         c = self.planner.controller
         return Controller(c.s, c.phi, c.mode)
+
+    @cached_property
+    def escape_settings(self) -> EscapeSettings:
+        """``planner.escape`` with angles in radians."""
+        e = self.planner.escape
+        return EscapeSettings(
+            **{
+                **e.model_dump(),
+                "theta0": np.radians(e.theta0),
+                "max_rotation": None if e.max_rotation is None else np.radians(e.max_rotation),
+            }
+        )
 
     def per_uav(self, field: str) -> np.ndarray:
         """A per-UAV planner parameter (``h`` or ``tau``) as an ``(n,)`` array."""

@@ -1,0 +1,252 @@
+"""Seeded generator of U-shaped trap worlds, and the trap benchmark.
+
+A trap is a U of interior ``depth`` by ``width`` with walls ``thickness`` thick, opening toward
+one of the four axis directions, drawn as a row of overlapping circles, as three rectangles or
+as one polygon. The leader's goal lies behind the closed side, so the straight way to it runs
+into the U; the formation starts either inside the U or in front of its opening, heading in.
+World ``k`` of seed ``S`` is the same on every machine.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmfield.errors import ScenarioError
+from swarmfield.scenario import apply_overrides, scenario_from_dict
+from swarmfield.simulate import simulate
+
+CONSTRUCTIONS = ("circles", "rectangles", "polygon")
+OPENINGS = {"left": 0.0, "down": 90.0, "right": 180.0, "up": 270.0}
+V_OFFSETS = np.array([[0, 0], [1, -1], [1, 1], [2, -2], [2, 2]], dtype=float)
+CENTER = np.array([10.0, 10.0])
+
+#: The scenario settings shared by every trap: paper 4.3's parameters, the step cap and guard.
+BASE: dict[str, Any] = {
+    "sim": {"dt": 2e-4, "t_max": 2.0, "tol": 0.01, "max_step": 0.5, "min_clearance": 0.05},
+    "planner": {
+        "name": "dsa-aapf",
+        "k_att0": 3,
+        "k_rep": 3,
+        "rho0": 3,
+        "alpha": 0.2,
+        "b": 0.9,
+        "rho_g": 0.2,
+        "h": [40, 4, 4, 4, 4],
+        "tau": [27, 4, 4, 4, 4],
+        "controller": {"s": "sat", "phi": "fixed-time"},
+        "escape": {"t0": 10, "beta": 0.99, "c": 1.28, "theta0": 80},
+    },
+}
+
+
+@dataclass(frozen=True)
+class TrapSpec:
+    """The drawn parameters of one trap world."""
+
+    index: int
+    construction: str
+    opening: str
+    depth: float
+    width: float
+    thickness: float
+    start: str
+    goal_distance: float
+
+
+def _rotation(degrees: float) -> np.ndarray:
+    a = np.radians(degrees)
+    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+
+
+def _walls(depth: float, width: float, t: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The three walls as (low, high) corners in the U's frame (opening toward -x)."""
+    h = width / 2
+    return [
+        (np.array([0.0, -h - t]), np.array([depth + t, -h])),
+        (np.array([0.0, h]), np.array([depth + t, h + t])),
+        (np.array([depth, -h]), np.array([depth + t, h])),
+    ]
+
+
+def _obstacles(spec: TrapSpec, to_world: Callable[[np.ndarray], np.ndarray]) -> list[dict]:
+    d, w, t = spec.depth, spec.width, spec.thickness
+    if spec.construction == "rectangles":
+        out = []
+        for lo, hi in _walls(d, w, t):
+            corners = to_world(np.array([lo, hi]))
+            out.append(
+                {"box": {"min": corners.min(axis=0).tolist(), "max": corners.max(axis=0).tolist()}}
+            )
+        return out
+    if spec.construction == "polygon":
+        h = w / 2
+        outline = np.array(
+            [
+                [0, -h - t],
+                [d + t, -h - t],
+                [d + t, h + t],
+                [0, h + t],
+                [0, h],
+                [d, h],
+                [d, -h],
+                [0, -h],
+            ],
+            dtype=float,
+        )
+        return [{"polygon": {"vertices": to_world(outline).round(6).tolist()}}]
+    r = t / 2  # circles along the wall centre lines, overlapping
+    h = w / 2 + r
+    lines = [((r, -h), (d + r, -h)), (((d + r), -h), (d + r, h)), ((d + r, h), (r, h))]
+    centres = []
+    for a, b in lines:
+        a, b = np.array(a), np.array(b)
+        count = int(np.ceil(np.linalg.norm(b - a) / (1.6 * r)))
+        centres += [a + (b - a) * k / count for k in range(count + 1)]
+    unique = np.unique(np.round(to_world(np.array(centres)), 6), axis=0)
+    return [{"circle": {"center": c.tolist(), "radius": r}} for c in unique]
+
+
+def trap_world(seed: int, index: int, n_uavs: int = 5) -> tuple[TrapSpec, dict[str, Any]]:
+    """Trap world ``index`` of ``seed``: its parameters and a scenario (raw data).
+
+    Draws are repeated until the scenario is valid (no UAV or slot inside a wall).
+    """
+    rng = np.random.default_rng([seed, index])
+    while True:
+        spec = TrapSpec(
+            index=index,
+            construction=str(rng.choice(CONSTRUCTIONS)),
+            opening=str(rng.choice(list(OPENINGS))),
+            depth=float(rng.uniform(3.0, 6.0)),
+            width=float(rng.uniform(3.0, 7.0)),
+            thickness=float(rng.uniform(0.3, 1.0)),
+            start=str(rng.choice(["inside", "outside"])),
+            goal_distance=float(rng.uniform(3.0, 8.0)),
+        )
+        rot = _rotation(OPENINGS[spec.opening])
+        centre = np.array([(spec.depth + spec.thickness) / 2, 0.0])
+
+        def to_world(p: np.ndarray, rot: np.ndarray = rot, centre: np.ndarray = centre):
+            return (p - centre) @ rot.T + CENTER
+
+        lateral = rng.uniform(-0.3, 0.3) * spec.width
+        goal = np.array([spec.depth + spec.thickness + spec.goal_distance, lateral])
+        if spec.start == "inside":
+            leader = np.array(
+                [rng.uniform(0.3, 0.7) * spec.depth, rng.uniform(-0.2, 0.2) * spec.width]
+            )
+        else:
+            leader = np.array([-rng.uniform(2.0, 6.0), rng.uniform(-0.3, 0.3) * spec.width])
+        heading = np.arctan2(*(goal - leader)[::-1])
+        scale = min(1.0, spec.width / 6.0)
+        offsets = (V_OFFSETS[:n_uavs] * scale) @ _rotation(np.degrees(heading)).T
+        start = leader - offsets
+        data = {
+            "name": f"trap-{seed}-{index}",
+            "description": f"generated trap: {asdict(spec)}",
+            "uavs": {"start": to_world(start).tolist(), "gamma": [1, 3, 5, 3, 3][:n_uavs]},
+            "formation": {
+                "goal": to_world(goal[None])[0].tolist(),
+                "offsets": (offsets @ rot.T).tolist(),
+                "edges": [
+                    e for e in ([1, 2], [1, 4], [1, 5], [2, 3], [3, 4], [4, 5]) if max(e) <= n_uavs
+                ],
+            },
+            "obstacles": _obstacles(spec, to_world),
+            "seed": index,
+            **{k: dict(v) for k, v in BASE.items()},
+        }
+        data["planner"]["h"] = BASE["planner"]["h"][:n_uavs]
+        data["planner"]["tau"] = BASE["planner"]["tau"][:n_uavs]
+        try:
+            scenario_from_dict(data)
+        except ScenarioError:
+            continue
+        return spec, data
+
+
+def _run_one(job: tuple[int, int, int, str]) -> dict[str, Any]:
+    seed, index, n_uavs, planner = job
+    spec, data = trap_world(seed, index, n_uavs)
+    result = simulate(scenario_from_dict(apply_overrides(data, [f"planner.name={planner}"])))
+    s = result.summary()
+    return {
+        **asdict(spec),
+        "seed": seed,
+        "planner": planner,
+        "status": s["status"],
+        "reached": s["reached"],
+        "t_end": s["t_end"],
+        "collisions": s["collisions"],
+        "escapes": s["escapes"],
+        "escape_failures": s["escape_failures"],
+        "leader_path_length": s["path_length"][0],
+        "min_obstacle_clearance": s["min_obstacle_clearance"],
+        "wall_time_s": s["wall_time_s"],
+    }
+
+
+def run_bench(
+    planners: list[str], count: int, seed: int, n_uavs: int = 5, jobs: int | None = None
+) -> Iterator[dict[str, Any]]:
+    """Run every planner on trap worlds ``0 .. count-1`` of ``seed``; yields one row per run."""
+    work = [(seed, i, n_uavs, p) for i in range(count) for p in planners]
+    workers = jobs or os.cpu_count() or 1
+    if workers == 1:
+        yield from map(_run_one, work)
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        yield from pool.map(_run_one, work)
+
+
+def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per planner: success rate, collisions, median and 90th percentile t_end and leader path
+    length over the runs that reached the goal."""
+    out = []
+    for planner in dict.fromkeys(r["planner"] for r in rows):
+        mine = [r for r in rows if r["planner"] == planner]
+        ok = [r for r in mine if r["reached"]]
+        t = np.array([r["t_end"] for r in ok])
+        length = np.array([r["leader_path_length"] for r in ok])
+
+        def q(a: np.ndarray, p: float) -> float | None:
+            return float(np.percentile(a, p)) if a.size else None
+
+        out.append(
+            {
+                "planner": planner,
+                "runs": len(mine),
+                "reached": len(ok),
+                "success_rate": len(ok) / len(mine),
+                "collisions": sum(r["collisions"] for r in mine),
+                "t_end_median": q(t, 50),
+                "t_end_p90": q(t, 90),
+                "path_median": q(length, 50),
+                "path_p90": q(length, 90),
+            }
+        )
+    return out
+
+
+def write_runs(rows: list[dict[str, Any]], out_dir: Path) -> Path:
+    """Write ``runs.parquet`` (one row per run) into ``out_dir``, all or nothing."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from swarmfield.result import write_all
+
+    buffer = io.BytesIO()
+    pq.write_table(pa.Table.from_pylist(rows), buffer)
+    data = buffer.getvalue()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_all(out_dir, {"runs.parquet": lambda f: f.write(data)})
+    return out_dir / "runs.parquet"

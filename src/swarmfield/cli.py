@@ -13,6 +13,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
 from swarmfield.errors import SwarmfieldError
@@ -130,32 +131,22 @@ def planners() -> None:
 
 
 def _comparison_table(title: str, rows: list[Comparison]) -> Table:
+    escape = not any(r.paper.deviation for r in rows)
+    columns = ["run", "dt", "status", "t_end", "paper", "ratio"]
+    columns += ["leader path", "escapes (failed)"] if escape else ["V_1(t_end)", "paper V_1"]
     table = Table(title=title)
-    for col in (
-        "run",
-        "dt",
-        "status",
-        "t_end",
-        "paper",
-        "ratio",
-        "V_1(t_end)",
-        "paper V_1",
-        "collisions",
-    ):
-        table.add_column(col, justify="left" if col in ("run", "status") else "right", no_wrap=True)
+    for col in [*columns, "collisions"]:
+        left = col in ("run", "status")
+        table.add_column(col, justify="left" if left else "right", no_wrap=True)
     for r in rows:
         s = r.summary
-        table.add_row(
-            r.label,
-            f"{s['dt']:g}",
-            s["status"],
-            f"{s['t_end']:.4g}",
-            f"{r.paper.t_end:g}",
-            f"{r.ratio:.2f}",
-            _vec(s["leader_final_deviation"]),
-            _vec(list(r.paper.deviation)),
-            str(s["collisions"]),
-        )
+        cells = [r.label, f"{s['dt']:g}", "escaped" if escape and s["reached"] else s["status"]]
+        cells += [f"{s['t_end']:.4g}", f"{r.paper.t_end:g}", f"{r.ratio:.2f}"]
+        if escape:
+            cells += [f"{s['path_length'][0]:.2f}", f"{s['escapes']} ({s['escape_failures']})"]
+        else:
+            cells += [_vec(s["leader_final_deviation"]), _vec(list(r.paper.deviation))]
+        table.add_row(*cells, str(s["collisions"]))
     return table
 
 
@@ -183,6 +174,85 @@ def reproduce(
         if out is not None:
             console.print(f"wrote {escape(str(out))}/ ({len(rows)} runs, comparison.json)")
     raise typer.Exit(0 if all(r.summary["reached"] for r in rows) else 1)
+
+
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks on generated worlds.")
+app.add_typer(bench_app, name="bench")
+
+
+@bench_app.command("traps")
+def bench_traps(
+    planners: Annotated[
+        str, typer.Option("--planners", help="Comma-separated planner names.")
+    ] = "apf,sa-apf,dsa-aapf",
+    count: Annotated[int, typer.Option("--n", min=1, help="How many trap worlds.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the world generator.")] = 0,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="Write runs.parquet (one row per run) here.")
+    ] = None,
+    uavs: Annotated[int, typer.Option("--uavs", min=1, max=5, help="UAVs per formation.")] = 5,
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
+    ] = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Run planners on seeded U-shaped trap worlds and tabulate how often each gets out."""
+    from swarmfield.traps import bench_table, run_bench, write_runs
+
+    names = [p.strip() for p in planners.split(",") if p.strip()]
+    unknown = [p for p in names if p not in PLANNERS]
+    if unknown or not names:
+        typer.echo(
+            f"error: --planners: unknown {unknown or 'empty list'}, expected names from "
+            f"{list(PLANNERS)}",
+            err=True,
+        )
+        raise typer.Exit(2)
+    rows = []
+    total = count * len(names)
+    with Progress(
+        TextColumn("trap runs"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=quiet or not console.is_terminal,
+    ) as progress:
+        task = progress.add_task("runs", total=total)
+        for row in run_bench(names, count, seed, n_uavs=uavs, jobs=jobs):
+            rows.append(row)
+            progress.advance(task)
+    table = Table(title=f"{count} trap worlds, seed {seed}, {uavs} UAVs")
+    for col in (
+        "planner",
+        "success",
+        "collisions",
+        "t_end median",
+        "t_end p90",
+        "leader path median",
+        "leader path p90",
+    ):
+        table.add_column(col, justify="left" if col == "planner" else "right", no_wrap=True)
+
+    def fmt(v: float | None) -> str:
+        return "-" if v is None else f"{v:.4g}"
+
+    for t in bench_table(rows):
+        table.add_row(
+            t["planner"],
+            f"{t['reached']}/{t['runs']} ({100 * t['success_rate']:.1f} %)",
+            str(t["collisions"]),
+            fmt(t["t_end_median"]),
+            fmt(t["t_end_p90"]),
+            fmt(t["path_median"]),
+            fmt(t["path_p90"]),
+        )
+    if not quiet:
+        console.print(table)
+    if out is not None:
+        path = write_runs(rows, out)
+        if not quiet:
+            console.print(f"wrote {escape(str(path))} ({len(rows)} rows)")
 
 
 def main() -> None:

@@ -31,3 +31,9 @@ TABLE2: dict[tuple[int, str], PaperRun] = {
 
 #: Section 4.2, complex environment (Group 3, sat / fixed-time).
 COMPLEX = PaperRun(0.131, (0.00251, -0.00768))
+
+#: Section 4.3, escape from semi-enclosed obstacles (DSA-AAPF); no final deviation is given.
+ESCAPE: dict[str, PaperRun] = {
+    "left-open": PaperRun(0.355, ()),
+    "bottom-open": PaperRun(0.466, ()),
+}

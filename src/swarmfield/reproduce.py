@@ -51,6 +51,10 @@ class Comparison:
             "ratio": self.ratio,
             "leader_final_deviation": s["leader_final_deviation"],
             "paper_leader_final_deviation": list(self.paper.deviation),
+            "planner": s["planner"],
+            "leader_path_length": s["path_length"][0],
+            "escapes": s["escapes"],
+            "escape_failures": s["escape_failures"],
             "collisions": s["collisions"],
             "min_obstacle_clearance": s["min_obstacle_clearance"],
             "reformation_time": s["reformation_time"],
@@ -70,9 +74,21 @@ def complex_cases() -> Iterator[tuple[str, Path, list[str], paper.PaperRun]]:
     yield "complex-sat", scenario_path("paper-4.2-complex.yaml"), [], paper.COMPLEX
 
 
+ESCAPE_PLANNERS = ("apf", "sa-apf", "dsa-aapf")
+
+
+def escape_cases() -> Iterator[tuple[str, Path, list[str], paper.PaperRun]]:
+    """Section 4.3: both traps, each with the classical, plain-SA and deflected planners."""
+    for trap, published in paper.ESCAPE.items():
+        for planner in ESCAPE_PLANNERS:
+            path = scenario_path(f"paper-4.3-{trap}.yaml")
+            yield f"{trap}-{planner}", path, [f"planner.name={planner}"], published
+
+
 EXPERIMENTS: dict[str, Callable[[], Iterator[tuple[str, Path, list[str], paper.PaperRun]]]] = {
     "table2": table2_cases,
     "complex": complex_cases,
+    "escape": escape_cases,
 }
 
 

@@ -78,7 +78,7 @@ def test_reproduce_complex_prints_ours_beside_the_paper(tmp_path):
 
 def test_reproduce_unknown_experiment_exits_2():
     res = runner.invoke(app, ["reproduce", "table3"])
-    assert res.exit_code == 2 and "expected one of ['table2', 'complex']" in res.output
+    assert res.exit_code == 2 and "expected one of ['table2', 'complex', 'escape']" in res.output
 
 
 def test_console_script_is_installed():
@@ -86,3 +86,36 @@ def test_console_script_is_installed():
         [sys.executable, "-m", "swarmfield", "--help"], capture_output=True, text=True, check=False
     )
     assert res.returncode == 0 and "reproduce" in res.stdout
+
+
+def test_bench_traps_writes_one_row_per_run(tmp_path):
+    import pyarrow.parquet as pq
+
+    res = runner.invoke(
+        app,
+        [
+            "bench",
+            "traps",
+            "--planners",
+            "apf,dsa-aapf",
+            "--n",
+            "2",
+            "--seed",
+            "4",
+            "--jobs",
+            "1",
+            "--out",
+            str(tmp_path),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert "dsa-aapf" in res.output and "success" in res.output
+    table = pq.read_table(tmp_path / "runs.parquet").to_pylist()
+    assert len(table) == 4
+    assert {r["planner"] for r in table} == {"apf", "dsa-aapf"}
+    assert {"construction", "opening", "status", "t_end", "leader_path_length"} <= set(table[0])
+
+
+def test_bench_traps_rejects_unknown_planners():
+    res = runner.invoke(app, ["bench", "traps", "--planners", "apf,dsaaapf", "--n", "1"])
+    assert res.exit_code == 2 and "unknown ['dsaaapf']" in res.output

@@ -249,10 +249,37 @@ def bench_traps(
         )
     if not quiet:
         console.print(table)
+        for name in names:
+            failed = [r["index"] for r in rows if r["planner"] == name and not r["reached"]]
+            if failed:
+                shown = ", ".join(map(str, failed[:40])) + (" ..." if len(failed) > 40 else "")
+                console.print(
+                    f"{name} did not reach the goal in worlds {shown} "
+                    f"(swarmfield bench world {seed} INDEX writes one as a scenario)"
+                )
     if out is not None:
         path = write_runs(rows, out)
         if not quiet:
             console.print(f"wrote {escape(str(path))} ({len(rows)} rows)")
+
+
+@bench_app.command("world")
+def bench_world(
+    seed: Annotated[int, typer.Argument(help="Generator seed.")],
+    index: Annotated[int, typer.Argument(min=0, help="World number.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Scenario file to write.")] = Path(
+        "trap.yaml"
+    ),
+    uavs: Annotated[int, typer.Option("--uavs", min=1, max=5, help="UAVs per formation.")] = 5,
+) -> None:
+    """Write generated trap world INDEX of SEED as a scenario file."""
+    import yaml
+
+    from swarmfield.traps import trap_world
+
+    spec, data = trap_world(seed, index, uavs)
+    out.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    console.print(f"wrote {escape(str(out))} ({spec.construction} U opening {spec.opening})")
 
 
 def main() -> None:

@@ -2,42 +2,32 @@
 
 A UAV is **trapped** when it is inside some obstacle's influence zone, farther than
 ``goal_margin`` from its target, and has moved less than ``stall_distance`` over the last
-``window`` seconds. It then runs an annealing loop, one iteration per simulation step, until
-it has escaped or the loop gives up; meanwhile the other UAVs fly on (followers' targets keep
-following the leader).
+``window`` seconds (for the deflected escape also ``theta_c > pi / c``). It then runs an
+annealing loop, one iteration per simulation step, until it has escaped or the loop gives up;
+meanwhile the other UAVs fly on (followers' targets keep following the leader).
 
-Each iteration proposes a candidate position ``X_n``, rejects it outright if the straight path
-to it comes within ``clearance`` of an obstacle, and otherwise accepts it by the Metropolis rule
-(eq. 20) on the UAV's potential ``U``; the temperature cools geometrically, ``T <- beta T``
-(eq. 21). The two strategies differ in the candidate and in the escape test:
+Each iteration proposes a candidate ``X_n``, rejects it outright if the straight path to it
+comes within ``clearance`` of an obstacle, and otherwise accepts it by the Metropolis rule
+(eq. 20) on the chosen energy; the temperature cools geometrically, ``T <- beta T`` (eq. 21).
 
 ``random`` (planner ``sa-apf``)
-    ``X_n = X + step * e`` with ``e`` a uniformly random unit vector; escaped once the UAV is
-    ``min_distance`` from where it was trapped.
+    ``X_n = X + step * e``, ``e`` a uniformly random unit vector; the energy is the total
+    potential ``U``, as in the SA-APF literature.
 ``deflected`` (planner ``dsa-aapf``, eqs. 22-23)
-    At the trap the escape force ``F_e`` starts as ``F_rep(t_s)`` and is rotated, on every
-    accepted move, by ``theta ~ U(0, theta_max]`` toward ``F_att`` the short way round;
-    ``theta_max = theta_c - pi / c`` (``theta_c`` the angle between ``F_rep`` and ``F_att``),
-    capped at ``max_rotation``. The candidate is ``X + step * F_e / ||F_e||``. Escaped when the
-    angle ``theta_d`` between ``X - X_trap`` and ``F_e(t_s)`` reaches ``theta0`` and the UAV is
-    at least ``min_distance`` from the trap.
+    ``F_e`` starts as ``F_rep(t_s)`` and turns, on every accepted move, by
+    ``theta ~ U(0, theta_max]`` toward ``F_att`` the short way round, ``theta_max =
+    theta_c - pi / c`` capped at ``max_rotation``. The candidate follows ``F_e`` (plus the
+    local repulsion with ``with_repulsion``), sliding along a wall that blocks it (``slide``).
 
-The rotation sense in 2D follows the paper's rule: clockwise when ``F_rep`` lies clockwise of
-``F_att`` (``cross(F_att, F_att - F_rep) < 0``); the literal comparison of the angles
-``theta_a > theta_b`` is available as ``direction_rule: angles`` and goes wrong when those
-angles straddle +-pi. In 3D the force turns in the plane spanned by ``F_rep`` and ``F_att``.
+Escaped: ``min_distance`` from the trap and either the way to the target clear
+(``escape_test: sight``) or, as printed, the angle between ``X - X_trap`` and ``F_e(t_s)`` at
+least ``theta0`` (``escape_test: angle``). Rotation sense in 2D: clockwise when
+``cross(F_att, F_att - F_rep) < 0``; ``direction_rule: angles`` is the paper's literal polar
+angle comparison, which goes wrong across +-pi. In 3D the force turns in the plane of ``F_rep``
+and ``F_att``.
 
-What the paper leaves open, and why the defaults are what they are (see ``docs/escape.md``):
-
-* ``step`` (0.3): the paper moves one controller step per iteration (``step_mode: controller``);
-  the UAV then circles on a radius of about 0.3 and passes the angle test without leaving the
-  trap. A fixed step length makes the arc's radius ``step / theta`` independent of the force.
-* ``max_rotation`` (10 degrees): ``theta_c - pi / c`` allows up to ~39 degrees per move at
-  ``c = 1.28``, which turns the UAV round inside the trap; ``null`` gives the paper's range.
-* ``min_distance`` (1.5): the angle test alone passes after small circles near the trap.
-* ``max_iterations`` (2000), ``t_min`` (1e-3): the loop's end, not given by the paper.
-* ``max_attempts`` (5): escapes per UAV per run, so a UAV that keeps falling back cannot loop
-  for ever.
+``docs/escape.md`` gives every parameter's default, the literal reading of each, and why they
+differ.
 """
 
 from __future__ import annotations
@@ -296,7 +286,8 @@ class Escape:
         trial = X.copy()
         trial[idx] = cand
         energy = self.planner.potential
-        gain = energy(trial, s.energy)[idx] - energy(X, s.energy)[idx]
+        part = s.energy if self.deflected else "total"  # plain SA anneals on U itself
+        gain = energy(trial, part)[idx] - energy(X, part)[idx]
         temp = self.temperature[idx]
         u = self.planner.rng.random(idx.size)
         with np.errstate(over="ignore"):

@@ -1,0 +1,192 @@
+"""The escape from local minima (section 3.3): direction rule, rotation, escape geometry,
+detection, the 4.3 traps, generated traps and determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swarmfield.escape import angle_between, rotation_basis, rotation_sense
+from swarmfield.reproduce import scenario_path
+from swarmfield.scenario import apply_overrides, load_scenario, scenario_from_dict
+from swarmfield.simulate import simulate
+from swarmfield.traps import bench_table, run_bench, trap_world
+
+
+def polar(deg: float, r: float = 1.0) -> np.ndarray:
+    a = np.radians(deg)
+    return np.array([[r * np.cos(a), r * np.sin(a)]])
+
+
+@pytest.mark.parametrize(
+    ("att", "rep", "sense"),
+    [
+        (0, 170, -1),  # F_rep above -F_att: the short way to F_att is clockwise (Fig. 9)
+        (0, 190, +1),  # below: counter-clockwise
+        (90, 260, -1),
+        (90, 280, +1),
+        (-170, 0, -1),  # F_att near -pi: no wrap-around trouble
+        (170, -5, +1),
+    ],
+)
+def test_direction_rule_on_hand_built_pairs(att, rep, sense):
+    assert rotation_sense(polar(att), polar(rep, 2.0))[0] == sense
+
+
+def test_cross_rule_turns_the_short_way_and_the_literal_angle_rule_wraps(rng):
+    att = rng.normal(size=(500, 2))
+    rep = rng.normal(size=(500, 2))
+    sense = rotation_sense(att, rep, "cross")
+    # Geometric truth: the signed angle from F_rep to F_att, in (-pi, pi].
+    turn = np.angle((att[:, 0] + 1j * att[:, 1]) / (rep[:, 0] + 1j * rep[:, 1]))
+    np.testing.assert_array_equal(sense, np.sign(turn))
+    # The paper's literal test compares polar angles; it disagrees where they straddle +-pi:
+    f_att = polar(179.0)
+    f_rep = f_att - polar(181.0)  # F_att - F_rep at -179 degrees
+    assert rotation_sense(f_att, f_rep, "cross")[0] == +1
+    assert rotation_sense(f_att, f_rep, "angles")[0] == -1
+
+
+@pytest.mark.parametrize("sense_deg", [170, 190])
+def test_rotation_matches_eq22_and_keeps_the_magnitude(sense_deg):
+    f_att, f_rep = polar(0), polar(sense_deg, 3.0)
+    a, b, sense = rotation_basis(f_att, f_rep)
+    for theta in np.linspace(0, 2 * np.pi, 13):
+        c, s = np.cos(theta), np.sin(theta)
+        if sense[0] < 0:  # clockwise matrix of eq. 22
+            R = np.array([[c, s], [-s, c]])
+        else:
+            R = np.array([[c, -s], [s, c]])
+        f_e = 3.0 * (np.cos(theta) * a[0] + np.sin(theta) * b[0])
+        np.testing.assert_allclose(f_e, R @ f_rep[0], atol=1e-12)
+        assert np.linalg.norm(f_e) == pytest.approx(3.0)
+
+
+def test_3d_rotation_stays_in_the_plane_of_the_forces(rng):
+    f_att, f_rep = rng.normal(size=(20, 3)), rng.normal(size=(20, 3))
+    a, b, _ = rotation_basis(f_att, f_rep)
+    np.testing.assert_allclose(np.einsum("pd,pd->p", a, b), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(b, axis=1), 1.0)
+    normal = np.cross(f_att, f_rep)
+    np.testing.assert_allclose(np.einsum("pd,pd->p", b, normal), 0.0, atol=1e-9)
+    theta_c = angle_between(f_rep, f_att)
+    turned = np.cos(theta_c)[:, None] * a + np.sin(theta_c)[:, None] * b
+    unit_att = f_att / np.linalg.norm(f_att, axis=1, keepdims=True)
+    np.testing.assert_allclose(turned, unit_att, atol=1e-9)
+
+
+def test_escape_angle_geometry():
+    r = np.array([[1.0, 0.0], [0.0, 2.0], [-1.0, 0.0], [0.0, 0.0]])
+    f_e0 = np.array([[1.0, 0.0]] * 4)
+    np.testing.assert_allclose(angle_between(r, f_e0), [0, np.pi / 2, np.pi, 0])
+
+
+@pytest.fixture(scope="module")
+def paper_traps():
+    runs = {}
+    for trap in ("left-open", "bottom-open"):
+        for planner in ("apf", "dsa-aapf"):
+            sets = [f"planner.name={planner}"] + (["sim.t_max=1.0"] if planner == "apf" else [])
+            sc = load_scenario(scenario_path(f"paper-4.3-{trap}.yaml"), sets)
+            runs[trap, planner] = simulate(sc)
+    return runs
+
+
+@pytest.mark.parametrize("trap", ["left-open", "bottom-open"])
+def test_paper_traps_hold_apf_and_dsa_aapf_escapes_without_collisions(paper_traps, trap):
+    assert paper_traps[trap, "apf"].status.value == "timeout"
+    r = paper_traps[trap, "dsa-aapf"]
+    assert r.status.value == "goal_reached" and r.collisions == 0
+    summary = r.summary()
+    assert summary["escapes"] >= 1
+    first = r.events[0]
+    assert first["uav"] == 1 and first["outcome"] == "escaped"
+    assert first["direction"] in ("cw", "ccw") and first["t_end"] > first["t_start"]
+    # Detection fired inside the U, not on the way to it.
+    lo, hi = r.scenario.world.bounds()
+    assert np.all(np.array(first["trap"]) > lo) and np.all(np.array(first["trap"]) < hi)
+
+
+def test_detection_does_not_fire_on_a_plain_pass():
+    """4.1: the formation slows down round the obstacle but is never trapped."""
+    r = simulate(load_scenario(scenario_path("paper-4.1-group3.yaml"), ["planner.name=dsa-aapf"]))
+    assert r.status.value == "goal_reached" and r.events == []
+
+
+def test_literal_paper_escape_does_not_get_out():
+    """Section 3.3 read literally (one controller step per iteration, rotations up to
+    theta_c - pi/c, the angle test alone, energy = U): the UAV circles near the trap, passes
+    the angle test and falls back (docs/escape.md)."""
+    literal = [
+        "planner.escape.step_mode=controller",
+        "planner.escape.max_rotation=null",
+        "planner.escape.escape_test=angle",
+        "planner.escape.energy=total",
+        "planner.escape.slide=false",
+        "planner.escape.with_repulsion=false",
+        "planner.escape.min_distance=0",
+        "sim.t_max=1.0",
+    ]
+    r = simulate(load_scenario(scenario_path("paper-4.3-left-open.yaml"), literal))
+    assert r.status.value == "timeout"
+    assert r.summary()["escapes"] >= 2  # it "escaped" and was trapped again
+
+
+def test_3d_cup_escapes():
+    path = scenario_path("example-3d-trap.yaml")
+    assert simulate(load_scenario(path, ["planner.name=aapf", "sim.t_max=0.6"])).status.value == (
+        "timeout"
+    )
+    r = simulate(load_scenario(path))
+    assert r.status.value == "goal_reached" and r.collisions == 0
+    assert r.events and r.events[0]["direction"] == "plane"
+
+
+def test_same_u_drawn_three_ways_is_escaped():
+    for construction in ("circles", "rectangles", "polygon"):
+        index = next(i for i in range(100) if trap_world(7, i)[0].construction == construction)
+        spec, data = trap_world(7, index)
+        r = simulate(scenario_from_dict(data))
+        assert r.collisions == 0, spec
+        assert r.status.value == "goal_reached", spec
+
+
+def test_no_wall_is_crossed_whatever_the_gain():
+    """Gains 30 times the paper's: the guard keeps every UAV out of the walls."""
+    path = scenario_path("paper-4.3-left-open.yaml")
+    r = simulate(load_scenario(path, ["uavs.gamma=[30, 90, 150, 90, 90]", "sim.t_max=0.5"]))
+    assert r.collisions == 0 and r.min_obstacle_clearance > 0
+
+
+def test_generated_traps_success_rate_on_a_fixed_set():
+    """The first 10 worlds of seed 0, not a chosen handful."""
+    rows = list(run_bench(["apf", "dsa-aapf"], 10, seed=0, jobs=1))
+    table = {t["planner"]: t for t in bench_table(rows)}
+    assert table["dsa-aapf"]["success_rate"] >= 0.8
+    assert table["dsa-aapf"]["collisions"] == 0
+    assert table["apf"]["success_rate"] <= 0.2
+
+
+def test_generated_worlds_are_reproducible():
+    assert trap_world(3, 5) == trap_world(3, 5)
+    assert trap_world(3, 5)[1] != trap_world(3, 6)[1]
+
+
+def test_escapes_are_deterministic_for_a_seed_and_depend_on_it():
+    path = scenario_path("paper-4.3-bottom-open.yaml")
+    a = simulate(load_scenario(path, ["sim.t_max=0.3"]))
+    b = simulate(load_scenario(path, ["sim.t_max=0.3"]))
+    c = simulate(load_scenario(path, ["sim.t_max=0.3", "seed=1"]))
+    np.testing.assert_array_equal(a.X, b.X)
+    assert a.events == b.events
+    assert not np.array_equal(a.X, c.X)
+
+
+def test_escape_settings_are_validated():
+    data = load_scenario(scenario_path("paper-4.3-left-open.yaml")).model_dump(mode="json")
+    with pytest.raises(
+        ValueError, match=r"planner\.escape: unknown key 'betta' \(did you mean 'beta'"
+    ):
+        scenario_from_dict(apply_overrides(data, ["planner.escape.betta=0.9"]))
+    with pytest.raises(ValueError, match=r"planner\.escape\.c: Input should be greater than 1"):
+        scenario_from_dict(apply_overrides(data, ["planner.escape.c=0.5"]))

@@ -133,19 +133,28 @@ class EscapeSettings:
 
 
 class StallDetector:
-    """Which UAVs have moved less than ``stall_distance`` over the last ``window_steps`` steps."""
+    """How far each UAV's average position moved over the last window.
+
+    The window's older and newer halves are averaged separately and compared, so a UAV that
+    chatters in a minimum (large steps to and fro, no net progress) counts as stalled, while
+    one that slows down but keeps going does not.
+    """
 
     def __init__(self, n: int, d: int, window_steps: int) -> None:
-        self.history = np.full((window_steps + 1, n, d), np.nan)
+        self.history = np.full((2 * max(1, window_steps // 2), n, d), np.nan)
         self.count = 0
 
     def push(self, X: np.ndarray) -> np.ndarray:
-        """Record ``X``; return each UAV's displacement over the window (``nan`` until full)."""
+        """Record ``X``; return each UAV's net movement over the window (``nan`` until full)."""
         size = self.history.shape[0]
         self.history[self.count % size] = X
         self.count += 1
-        oldest = self.history[self.count % size]
-        return np.linalg.norm(X - oldest, axis=1)
+        order = (self.count + np.arange(size)) % size  # oldest first
+        half = size // 2
+        older = self.history[order[:half]].mean(axis=0)
+        newer = self.history[order[half:]].mean(axis=0)
+        # The half means are half a window apart: double to get the window's movement.
+        return 2.0 * np.linalg.norm(newer - older, axis=1)
 
     def forget(self, uavs: np.ndarray) -> None:
         """Start the window afresh for these UAVs."""
@@ -172,7 +181,7 @@ class Escape:
         sc = planner.scenario
         n, d = sc.n, sc.dim
         self.dt = sc.sim.dt
-        self.detector = StallDetector(n, d, max(1, round(settings.window / self.dt)))
+        self.detector = StallDetector(n, d, max(2, round(settings.window / self.dt)))
         self.active = np.zeros(n, dtype=bool)
         self.attempts = np.zeros(n, dtype=int)
         self.trap = np.zeros((n, d))

@@ -176,7 +176,7 @@ class EscapeSpec(_Section):
     beta: Annotated[float, Field(gt=0, lt=1)] = 0.99
     t_min: Positive = 1e-3
     max_iterations: Annotated[int, Field(ge=1)] = 2000
-    max_attempts: Annotated[int, Field(ge=1)] = 5
+    max_attempts: Annotated[int, Field(ge=1)] = 20
     step: Positive = 0.3
     step_mode: Literal["fixed", "controller"] = "fixed"
     clearance: Positive = 0.1

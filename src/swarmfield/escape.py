@@ -32,13 +32,13 @@ differ.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 if TYPE_CHECKING:
     from swarmfield.planners import Field, Planner
+    from swarmfield.scenario import EscapeSpec
 
 #: Points checked along a candidate's path per unit of ``clearance``.
 _PATH_SAMPLES_PER_CLEARANCE = 2
@@ -106,32 +106,6 @@ def angle_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return out
 
 
-@dataclass(frozen=True)
-class EscapeSettings:
-    """The ``planner.escape`` parameters (see the module docstring)."""
-
-    window: float
-    stall_distance: float
-    goal_margin: float
-    t0: float
-    beta: float
-    t_min: float
-    max_iterations: int
-    max_attempts: int
-    step: float
-    step_mode: str
-    clearance: float
-    min_distance: float
-    c: float
-    theta0: float
-    max_rotation: float | None
-    direction_rule: str
-    energy: str
-    slide: bool
-    with_repulsion: bool
-    escape_test: str
-
-
 class StallDetector:
     """How far each UAV's average position moved over the last window.
 
@@ -169,14 +143,18 @@ class Escape:
     planner
         The planner whose potential is the annealing energy.
     settings
-        Parameters.
+        ``planner.escape`` of the scenario (angles in degrees).
     deflected
         ``True`` for the deflected escape of eqs. 22-23, ``False`` for plain SA.
     """
 
-    def __init__(self, planner: Planner, settings: EscapeSettings, deflected: bool) -> None:
+    def __init__(self, planner: Planner, settings: EscapeSpec, deflected: bool) -> None:
         self.planner = planner
         self.s = settings
+        self.theta0 = np.radians(settings.theta0)
+        self.max_rotation = (
+            None if settings.max_rotation is None else np.radians(settings.max_rotation)
+        )
         self.deflected = deflected
         sc = planner.scenario
         n, d = sc.n, sc.dim
@@ -213,8 +191,8 @@ class Escape:
             theta_c = angle_between(f_rep, f_att)
             room = theta_c - np.pi / s.c
             # Where theta_c <= pi / c the paper's interval is empty; fall back on the cap.
-            cap = np.inf if s.max_rotation is None else s.max_rotation
-            fallback = np.radians(10.0) if s.max_rotation is None else s.max_rotation
+            cap = np.inf if self.max_rotation is None else self.max_rotation
+            fallback = np.radians(10.0) if self.max_rotation is None else self.max_rotation
             self.theta_max[new] = np.where(room > 0, np.minimum(room, cap), fallback)
         events = self.planner.events
         for k, i in enumerate(new):
@@ -344,7 +322,7 @@ class Escape:
         r = new_pos - self.trap[idx]
         far = np.linalg.norm(r, axis=1) >= s.min_distance
         if s.escape_test == "angle" and self.deflected:
-            escaped = far & (angle_between(r, self.a[idx]) >= s.theta0)
+            escaped = far & (angle_between(r, self.a[idx]) >= self.theta0)
         elif s.escape_test == "angle":
             escaped = far
         else:  # "sight": the way to the target is open, so the field will not lead back in

@@ -102,7 +102,7 @@ class Planner(ABC):
         self.escape = (
             None
             if self.deflected is None
-            else Escape(self, scenario.escape_settings, deflected=self.deflected)
+            else Escape(self, scenario.planner.escape, deflected=self.deflected)
         )
 
     def contacts(self, X: np.ndarray) -> Contacts:

@@ -47,7 +47,6 @@ from shapely.validation import explain_validity
 from swarmfield import topology
 from swarmfield.control import Controller
 from swarmfield.errors import ScenarioError
-from swarmfield.escape import EscapeSettings
 from swarmfield.formation import Formation
 from swarmfield.geometry import Boxes, Circles, Polygon, Shape, World
 
@@ -287,18 +286,6 @@ class Scenario(_Section):
         """The controller of eq. 19."""
         c = self.planner.controller
         return Controller(c.s, c.phi, c.mode)
-
-    @cached_property
-    def escape_settings(self) -> EscapeSettings:
-        """``planner.escape`` with angles in radians."""
-        e = self.planner.escape
-        return EscapeSettings(
-            **{
-                **e.model_dump(),
-                "theta0": np.radians(e.theta0),
-                "max_rotation": None if e.max_rotation is None else np.radians(e.max_rotation),
-            }
-        )
 
     def per_uav(self, field: str) -> np.ndarray:
         """A per-UAV planner parameter (``h`` or ``tau``) as an ``(n,)`` array."""

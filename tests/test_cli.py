@@ -119,3 +119,39 @@ def test_bench_traps_writes_one_row_per_run(tmp_path):
 def test_bench_traps_rejects_unknown_planners():
     res = runner.invoke(app, ["bench", "traps", "--planners", "apf,dsaaapf", "--n", "1"])
     assert res.exit_code == 2 and "unknown ['dsaaapf']" in res.output
+
+
+def test_run_with_plot_then_plot_field_and_animate(tmp_path):
+    out = tmp_path / "run"
+    res = runner.invoke(app, ["run", GROUP3, "--out", str(out), "--plot"])
+    assert res.exit_code == 0, res.output
+    assert all((out / f"{n}.png").stat().st_size > 0 for n in ("trajectory", "deviation", "speed"))
+    res = runner.invoke(app, ["plot", str(out), "--format", "svg"])
+    assert res.exit_code == 0 and "trajectory.svg" in res.output
+    assert (out / "speed.svg").read_text().lstrip().startswith("<?xml")
+    res = runner.invoke(app, ["animate", str(out), "--out", str(tmp_path / "a.gif"), "--fps", "5"])
+    assert res.exit_code == 0 and "frames at 5 fps" in res.output
+    field = tmp_path / "field.png"
+    trap = str(scenario_path("paper-4.3-left-open.yaml"))
+    res = runner.invoke(app, ["field", trap, "--out", str(field), "--resolution", "60"])
+    assert res.exit_code == 0 and field.exists() and "local minima: (" in res.output
+
+
+def test_plot_errors_exit_2(tmp_path):
+    res = runner.invoke(app, ["plot", str(tmp_path)])
+    assert res.exit_code == 2 and "not a run folder" in res.output
+    res = runner.invoke(app, ["run", GROUP3, "--plot"])
+    assert res.exit_code == 2 and "--plot: give --out DIR" in res.output
+    res = runner.invoke(app, ["animate", str(tmp_path), "--out", str(tmp_path / "a.avi")])
+    assert res.exit_code == 2 and "expected a .gif or .mp4" in res.output
+    res = runner.invoke(app, ["field", str(scenario_path("example-3d.yaml"))])
+    assert res.exit_code == 2 and "field maps are 2D" in res.output
+
+
+def test_reproduce_out_writes_figures_and_a_report(tmp_path):
+    res = runner.invoke(app, ["reproduce", "complex", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    report = (tmp_path / "report.md").read_text()
+    assert "0.131" in report and "](complex-sat/trajectory.png)" in report
+    assert (tmp_path / "complex-sat" / "trajectory.png").exists()
+    assert (tmp_path / "complex-sat" / "deviation.png").exists()

@@ -7,6 +7,7 @@ Exit codes: 0 the goal was reached (every run, for ``reproduce``), 1 a run ended
 from __future__ import annotations
 
 import shutil
+from enum import Enum
 from pathlib import Path
 from typing import Annotated
 
@@ -41,6 +42,16 @@ SetOpt = Annotated[
     ),
 ]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print only errors.")]
+
+
+class Format(str, Enum):
+    """Figure file formats."""
+
+    png = "png"
+    svg = "svg"
+
+
+FormatOpt = Annotated[Format, typer.Option("--format", help="Figure format.")]
 
 
 def _fail(err: SwarmfieldError) -> typer.Exit:
@@ -89,24 +100,120 @@ def run(
         str | None, typer.Option("--planner", "-p", help=f"Planner: {', '.join(PLANNERS)}.")
     ] = None,
     overrides: SetOpt = None,
+    plot: Annotated[
+        bool, typer.Option("--plot", help="Also write the run's figures to --out.")
+    ] = False,
+    fmt: FormatOpt = Format.png,
     quiet: QuietOpt = False,
 ) -> None:
     """Simulate one scenario and print a summary."""
     sets = list(overrides or [])
     if planner is not None:
         sets.append(f"planner.name={planner}")
+    if plot and out is None:
+        typer.echo("error: --plot: give --out DIR for the figures", err=True)
+        raise typer.Exit(2)
     try:
         sc = load_scenario(scenario, sets)
     except SwarmfieldError as err:
         raise _fail(err) from None
     result = simulate(sc)
+    written = []
     if out is not None:
         result.save(out)
+        written = ["summary.json", "result.npz", "scenario.yaml"]
+        if plot:
+            from swarmfield.plot import save_run_figures
+
+            written += [p.name for p in save_run_figures(result, out, fmt.value)]
     if not quiet:
         _print_summary(result)
         if out is not None:
-            console.print(f"wrote {escape(str(out))}/ (summary.json, result.npz, scenario.yaml)")
+            console.print(f"wrote {escape(str(out))}/ ({', '.join(written)})")
     raise typer.Exit(0 if result.reached else 1)
+
+
+@app.command("plot")
+def plot_run(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
+    fmt: FormatOpt = Format.png,
+    quiet: QuietOpt = False,
+) -> None:
+    """Draw a saved run's trajectory, deviation and speed figures into its folder."""
+    from swarmfield.plot import save_run_figures
+
+    result = _load_run(run_dir)
+    paths = save_run_figures(result, run_dir, fmt.value)
+    if not quiet:
+        console.print(f"wrote {escape(str(run_dir))}/ ({', '.join(p.name for p in paths)})")
+
+
+@app.command()
+def field(
+    scenario: ScenarioArg,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Image file.")] = Path("field.png"),
+    resolution: Annotated[int, typer.Option(min=20, max=1000, help="Grid points per side.")] = 200,
+    overrides: SetOpt = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Map the leader's potential, its force and the field's local minima (2D scenarios)."""
+    try:
+        sc = load_scenario(scenario, list(overrides or []))
+    except SwarmfieldError as err:
+        raise _fail(err) from None
+    if sc.dim != 2:
+        typer.echo(f"error: {scenario}: field maps are 2D; this scenario is {sc.dim}D", err=True)
+        raise typer.Exit(2)
+    import matplotlib.pyplot as plt
+
+    from swarmfield.plot import field_map
+
+    fig, handles = field_map(sc, resolution=resolution)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    if not quiet:
+        minima = ", ".join(_vec(m.tolist()) for m in handles["minima"]) or "none"
+        console.print(f"wrote {escape(str(out))} (local minima: {minima})")
+
+
+@app.command()
+def animate(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="run.gif or run.mp4")] = Path("run.gif"),
+    fps: Annotated[int, typer.Option(min=1, max=120, help="Frames per second.")] = 20,
+    speed: Annotated[
+        float | None, typer.Option(min=1e-9, help="Simulated seconds per video second.")
+    ] = None,
+    trail: Annotated[float | None, typer.Option(min=0, help="Seconds of trail.")] = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Replay a saved run as an animation."""
+    from swarmfield.plot import animate as make_animation
+
+    if out.suffix.lower() not in (".gif", ".mp4"):
+        typer.echo(f"error: --out: {out.name}: expected a .gif or .mp4 file", err=True)
+        raise typer.Exit(2)
+    result = _load_run(run_dir)
+    try:
+        frames = make_animation(result, out, fps=fps, speed=speed, trail=trail)
+    except ValueError as err:
+        typer.echo(f"error: {err}", err=True)
+        raise typer.Exit(2) from None
+    if not quiet:
+        console.print(f"wrote {escape(str(out))} ({frames} frames at {fps} fps)")
+
+
+def _load_run(run_dir: Path) -> Result:
+    missing = [
+        n for n in ("summary.json", "result.npz", "scenario.yaml") if not (run_dir / n).is_file()
+    ]
+    if missing:
+        typer.echo(f"error: {run_dir}: not a run folder (missing {', '.join(missing)})", err=True)
+        raise typer.Exit(2)
+    try:
+        return Result.load(run_dir)
+    except SwarmfieldError as err:
+        raise _fail(err) from None
 
 
 @app.command()
@@ -165,14 +272,47 @@ def reproduce(
             err=True,
         )
         raise typer.Exit(2)
-    try:
-        rows = run_experiment(experiment, out)
-    except SwarmfieldError as err:
-        raise _fail(err) from None
+    results: dict[str, Result] = {}
+    with Progress(
+        TextColumn(f"reproduce {experiment}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=quiet or not console.is_terminal,
+    ) as progress:
+        task = progress.add_task("runs", total=len(list(EXPERIMENTS[experiment]())))
+
+        def done(row: Comparison, result: Result) -> None:
+            if out is not None:
+                from swarmfield.report import write_figures
+
+                write_figures(result, out / row.label)
+                results[row.label] = result
+            progress.advance(task)
+
+        try:
+            rows = run_experiment(experiment, out, on_run=done)
+        except SwarmfieldError as err:
+            raise _fail(err) from None
+    if out is not None:
+        from swarmfield.report import side_by_side, write_report
+
+        extra = []
+        if experiment == "escape":
+            from swarmfield.paper import ESCAPE
+
+            for trap in ESCAPE:
+                pair = {k: results[k] for k in (f"{trap}-apf", f"{trap}-dsa-aapf")}
+                extra.append(side_by_side(pair, out / f"{trap}-apf-vs-dsa-aapf.png"))
+        report = write_report(experiment, rows, out, extra)
     if not quiet:
         console.print(_comparison_table(f"{experiment}: ours vs the paper", rows))
         if out is not None:
-            console.print(f"wrote {escape(str(out))}/ ({len(rows)} runs, comparison.json)")
+            console.print(
+                f"wrote {escape(str(out))}/ ({len(rows)} runs with figures, comparison.json, "
+                f"{report.name})"
+            )
     raise typer.Exit(0 if all(r.summary["reached"] for r in rows) else 1)
 
 

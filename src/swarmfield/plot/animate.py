@@ -1,0 +1,111 @@
+"""Replay a run as a GIF or MP4: trails, formation links, obstacle zones and a clock.
+
+Frames are drawn one at a time into a writer (``grab_frame``): with ``imageio-ffmpeg``
+installed (the ``video`` extra) every format is piped to its packaged ffmpeg and memory stays
+flat however long the run; without it, GIFs are assembled by Pillow, which keeps the frames
+until the end, so their number is capped at :data:`PILLOW_MAX_FRAMES`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import animation
+
+from swarmfield.plot.figures import draw_obstacles, follower_colours
+from swarmfield.result import Result
+
+#: Most frames a Pillow-written GIF may hold (Pillow keeps them all in memory).
+PILLOW_MAX_FRAMES = 600
+
+
+def _writer(path: Path, fps: int, frames: int) -> animation.AbstractMovieWriter:
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        if path.suffix.lower() != ".gif":
+            raise ValueError(
+                f"{path.name}: writing {path.suffix} needs ffmpeg: pip install 'swarmfield[video]'"
+            ) from None
+        if frames > PILLOW_MAX_FRAMES:
+            raise ValueError(
+                f"{frames} frames: a GIF without ffmpeg holds at most {PILLOW_MAX_FRAMES}; lower "
+                "--fps, raise --speed, or pip install 'swarmfield[video]'"
+            ) from None
+        return animation.PillowWriter(fps=fps)
+    plt.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
+    extra = ["-loop", "0"] if path.suffix.lower() == ".gif" else ["-pix_fmt", "yuv420p"]
+    return animation.FFMpegWriter(fps=fps, extra_args=extra)
+
+
+def frame_times(result: Result, fps: int, speed: float) -> np.ndarray:
+    """Simulated time of every video frame: ``speed`` simulated seconds per second of video."""
+    count = int(np.floor(result.t[-1] / speed * fps)) + 1
+    return np.minimum(np.arange(count) * speed / fps, result.t[-1])
+
+
+def animate(
+    result: Result,
+    out: str | Path,
+    fps: int = 20,
+    speed: float | None = None,
+    trail: float | None = None,
+    dpi: int = 90,
+) -> int:
+    """Write an animation of a 2D run (the x-y projection of a 3D one).
+
+    Parameters
+    ----------
+    out
+        ``.gif`` or ``.mp4`` file.
+    fps
+        Frames per second of video.
+    speed
+        Simulated seconds per second of video; default: the whole run in 8 s.
+    trail
+        Seconds of path drawn behind each UAV; default: all of it.
+
+    Returns
+    -------
+    int
+        Number of frames written.
+    """
+    path = Path(out)
+    if fps < 1:
+        raise ValueError(f"fps: must be at least 1, got {fps}")
+    speed = speed if speed is not None else max(result.t[-1], 1e-9) / 8.0
+    if speed <= 0:
+        raise ValueError(f"speed: must be positive, got {speed}")
+    times = frame_times(result, fps, speed)
+    writer = _writer(path, fps, len(times))
+    sc = result.scenario
+    fig, ax = plt.subplots(figsize=(6.5, 5.5))
+    draw_obstacles(ax, sc)
+    lo = result.X[..., :2].min(axis=(0, 1)) - 1.0
+    hi = result.X[..., :2].max(axis=(0, 1)) + 1.0
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    colours = follower_colours(sc.n)
+    f = sc.formation_model
+    ax.scatter(*(f.goal - f.offsets)[:, :2].T, c=colours, marker="*", s=70, zorder=3)
+    trails = [ax.plot([], [], color=c, lw=1.4 if i == 0 else 0.9)[0] for i, c in enumerate(colours)]
+    links = [ax.plot([], [], color="0.4", lw=0.8, ls="--")[0] for _ in f.edges]
+    dots = ax.scatter(*result.X[0, :, :2].T, c=colours, s=30, zorder=5)
+    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=10)
+    ax.set_title(f"{sc.name}: {sc.planner.name}, {result.status.value}", fontsize=10)
+    frames = np.searchsorted(result.t, times).clip(0, len(result.t) - 1)
+    with writer.saving(fig, str(path), dpi):
+        for t, k in zip(times, frames, strict=True):
+            first = 0 if trail is None else int(np.searchsorted(result.t, t - trail))
+            for i, line in enumerate(trails):
+                line.set_data(result.X[first : k + 1, i, 0], result.X[first : k + 1, i, 1])
+            for line, (i, j) in zip(links, f.edges, strict=True):
+                line.set_data(result.X[k, [i, j], 0], result.X[k, [i, j], 1])
+            dots.set_offsets(result.X[k, :, :2])
+            clock.set_text(f"t = {t:.3f} s")
+            writer.grab_frame()
+    plt.close(fig)
+    return len(times)

@@ -1,0 +1,295 @@
+"""Figures of a run: trajectories, deviations and speeds (the paper's Figs. 13-22 and more).
+
+Every function takes a :class:`~swarmfield.result.Result` and an optional matplotlib ``ax`` (or
+``axes``), draws, and returns the figure with a dict of the artists it made, so callers and
+tests can inspect them. Nothing here calls ``show()``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import PathPatch
+from matplotlib.path import Path as MplPath
+from shapely.geometry import Point, box
+from shapely.geometry import Polygon as ShapelyPolygon
+
+from swarmfield.geometry import Boxes, Circles, Polygon
+from swarmfield.result import Result
+from swarmfield.scenario import Scenario
+
+LEADER_COLOUR = "black"
+OBSTACLE_COLOUR = "0.25"
+ZONE_COLOUR = "0.88"
+
+
+def follower_colours(n: int) -> list[Any]:
+    """One colour per UAV, the leader first."""
+    cmap = plt.get_cmap("tab10")
+    return [LEADER_COLOUR] + [cmap(i % 10) for i in range(n - 1)]
+
+
+def obstacle_outlines(scenario: Scenario, axes: tuple[int, int] = (0, 1)) -> list[Any]:
+    """Every obstacle as a shapely geometry in the plane of coordinates ``axes``."""
+    out: list[Any] = []
+    for shape in scenario.world.shapes:
+        if isinstance(shape, Circles):
+            out += [
+                Point(c[list(axes)]).buffer(r, 64)
+                for c, r in zip(shape.centers, shape.radii, strict=True)
+            ]
+        elif isinstance(shape, Boxes):
+            out += [
+                box(*lo[list(axes)], *hi[list(axes)])
+                for lo, hi in zip(shape.lows, shape.highs, strict=True)
+            ]
+        elif isinstance(shape, Polygon):
+            out.append(ShapelyPolygon(shape.vertices))
+    return out
+
+
+def _patch(geom: Any, **style: Any) -> PathPatch:
+    """A matplotlib patch for a shapely polygon (holes included)."""
+    rings = [geom.exterior, *geom.interiors]
+    vertices = np.concatenate([np.asarray(r.coords) for r in rings])
+    codes = np.concatenate(
+        [
+            [MplPath.MOVETO] + [MplPath.LINETO] * (len(r.coords) - 2) + [MplPath.CLOSEPOLY]
+            for r in rings
+        ]
+    )
+    return PathPatch(MplPath(vertices, codes), **style)
+
+
+def _frame_at(result: Result, t: float) -> int:
+    return int(min(np.searchsorted(result.t, t), len(result.t) - 1))
+
+
+def _title(result: Result) -> str:
+    s = result.scenario
+    return f"{s.name}: {s.planner.name}, {result.status.value}, t_end = {result.t_end:.4g} s"
+
+
+def draw_obstacles(
+    ax: Axes, scenario: Scenario, axes: tuple[int, int] = (0, 1), zones: bool = True
+) -> tuple[list[PathPatch], list[PathPatch]]:
+    """Obstacles to scale, with their influence zones (radius ``rho0``) shaded if ``zones``."""
+    rho0 = scenario.planner.rho0
+    outlines = obstacle_outlines(scenario, axes)
+    zone_patches = []
+    if outlines and zones:
+        from shapely.ops import unary_union
+
+        merged = unary_union([g.buffer(rho0, 32) for g in outlines])
+        for g in getattr(merged, "geoms", [merged]):
+            zone_patches.append(ax.add_patch(_patch(g, color=ZONE_COLOUR, lw=0, zorder=0)))
+    patches = [ax.add_patch(_patch(g, color=OBSTACLE_COLOUR, lw=0, zorder=2)) for g in outlines]
+    return patches, zone_patches
+
+
+def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tuple[Figure, dict]:
+    """Paths of every UAV (leader in black), obstacles and zones, start and goal markers, the
+    formation's communication links at ``instants`` evenly spaced times, and escape events
+    (where each began and ended). 2D runs; see :func:`trajectory_3d` for 3D.
+    """
+    sc = result.scenario
+    fig, ax = _figure(ax, (7, 6))
+    patches, zones = draw_obstacles(ax, sc)
+    colours = follower_colours(sc.n)
+    lines = []
+    for i in range(sc.n):
+        label = "UAV 1 (leader)" if i == 0 else f"UAV {i + 1}"
+        lines += ax.plot(
+            result.X[:, i, 0],
+            result.X[:, i, 1],
+            color=colours[i],
+            lw=1.6 if i == 0 else 1.0,
+            label=label,
+            zorder=4,
+        )
+    starts = ax.scatter(*result.X[0].T, c=colours, marker="o", s=25, zorder=5, label="start")
+    f = sc.formation_model
+    slots = f.goal - f.offsets
+    goals = ax.scatter(*slots.T, c=colours, marker="*", s=90, zorder=5, label="goal slots")
+    links = []
+    frames = np.unique(np.linspace(0, len(result.t) - 1, instants).round().astype(int))
+    for k in frames:
+        for i, j in f.edges:
+            links += ax.plot(*result.X[k, [i, j]].T, color="0.45", lw=0.7, ls="--", zorder=3)
+    events = []
+    for e in (e for e in result.events if e.get("kind") == "escape"):
+        i = e["uav"] - 1
+        begin = ax.scatter(*e["trap"], marker="v", color="tab:red", s=45, zorder=6)
+        events.append(begin)
+        if e["t_end"] is not None:
+            end = result.X[_frame_at(result, e["t_end"]), i]
+            ok = e["outcome"] == "escaped"
+            events.append(
+                ax.scatter(
+                    *end, marker="^", color="tab:green" if ok else "tab:orange", s=45, zorder=6
+                )
+            )
+    if events:
+        ax.scatter([], [], marker="v", color="tab:red", label="escape start")
+        ax.scatter([], [], marker="^", color="tab:green", label="escape end")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_title(_title(result), fontsize=10)
+    ax.legend(loc="best", fontsize=7, framealpha=0.85)
+    return fig, {
+        "uav_lines": lines,
+        "obstacles": patches,
+        "zones": zones,
+        "links": links,
+        "events": events,
+        "starts": starts,
+        "goals": goals,
+    }
+
+
+def trajectory_3d(result: Result, fig: Figure | None = None) -> tuple[Figure, dict]:
+    """A 3D view of the paths with spheres and boxes, and top (x-y) and side (x-z) projections."""
+    sc = result.scenario
+    fig = fig or plt.figure(figsize=(13, 5))
+    ax3 = fig.add_subplot(1, 3, 1, projection="3d")
+    colours = follower_colours(sc.n)
+    lines = []
+    for i in range(sc.n):
+        lines += ax3.plot(*result.X[:, i].T, color=colours[i], lw=1.5 if i == 0 else 0.9)
+    solids = []
+    u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 9j]
+    for shape in sc.world.shapes:
+        if isinstance(shape, Circles):
+            for c, r in zip(shape.centers, shape.radii, strict=True):
+                solids.append(
+                    ax3.plot_wireframe(
+                        c[0] + r * np.cos(u) * np.sin(v),
+                        c[1] + r * np.sin(u) * np.sin(v),
+                        c[2] + r * np.cos(v),
+                        color="0.4",
+                        lw=0.4,
+                    )
+                )
+        elif isinstance(shape, Boxes):
+            for lo, hi in zip(shape.lows, shape.highs, strict=True):
+                solids.append(ax3.bar3d(*lo, *(hi - lo), color="0.6", alpha=0.35, shade=False))
+    ax3.scatter(*sc.formation_model.goal, marker="*", color="tab:red", s=80)
+    ax3.set_xlabel("x")
+    ax3.set_ylabel("y")
+    ax3.set_zlabel("z")
+    ax3.set_title(_title(result), fontsize=9)
+    projections = []
+    for k, (axes, name) in enumerate((((0, 1), "top (x-y)"), ((0, 2), "side (x-z)"))):
+        ax = fig.add_subplot(1, 3, k + 2)
+        draw_obstacles(ax, sc, axes)
+        for i in range(sc.n):
+            projections += ax.plot(
+                result.X[:, i, axes[0]],
+                result.X[:, i, axes[1]],
+                color=colours[i],
+                lw=1.4 if i == 0 else 0.8,
+            )
+        ax.set_aspect("equal")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("xyz"[axes[0]])
+        ax.set_ylabel("xyz"[axes[1]])
+    fig.tight_layout()
+    return fig, {"uav_lines": lines, "obstacles": solids, "projection_lines": projections}
+
+
+def deviation(result: Result, axes: np.ndarray | None = None) -> tuple[Figure, dict]:
+    """``v_x(t)``, ``v_y(t)`` (and ``v_z``) of ``V_i = X_i - X_gi`` per UAV, as the paper's
+    Figs. 14, 16, 18 and 20, with the tolerance band and ``t_end`` marked."""
+    sc = result.scenario
+    d = sc.dim
+    if axes is None:
+        fig, axes = plt.subplots(d, 1, figsize=(7, 2.4 * d), sharex=True)
+    else:
+        fig = axes[0].figure
+    V = result.X - result.goals
+    colours = follower_colours(sc.n)
+    lines = []
+    for k, ax in enumerate(axes):
+        for i in range(sc.n):
+            lines += ax.plot(
+                result.t,
+                V[:, i, k],
+                color=colours[i],
+                lw=1.0,
+                label="UAV 1 (leader)" if i == 0 else f"UAV {i + 1}",
+            )
+        ax.axhspan(-sc.sim.tol, sc.sim.tol, color="tab:green", alpha=0.15, lw=0)
+        ax.axvline(result.t_end, color="tab:red", ls=":", lw=1)
+        ax.set_ylabel(f"$v_{'xyz'[k]}$")
+    axes[-1].set_xlabel("t (s)")
+    axes[0].set_title(_title(result), fontsize=10)
+    axes[0].legend(fontsize=7, ncol=min(sc.n, 5), loc="best")
+    fig.tight_layout()
+    return fig, {"lines": lines}
+
+
+def speed(result: Result, ax: Axes | None = None) -> tuple[Figure, dict]:
+    """Each UAV's speed ``||u_i||`` over time (log scale): the adaptive gain of eq. 18
+    accelerating outside influence zones and slowing inside them. The leader's time inside a
+    zone and every escape interval are shaded."""
+    sc = result.scenario
+    fig, ax = _figure(ax, (7, 3.5))
+    colours = follower_colours(sc.n)
+    v = np.linalg.norm(result.u, axis=2)
+    lines = []
+    for i in range(sc.n):
+        lines += ax.plot(
+            result.t,
+            np.maximum(v[:, i], 1e-6),
+            color=colours[i],
+            lw=1.0,
+            label="UAV 1 (leader)" if i == 0 else f"UAV {i + 1}",
+        )
+    zones = []
+    inside = result.in_zone[:, 0]
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(int), [0]])))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        zones.append(ax.axvspan(result.t[a], result.t[b - 1], color="0.85", lw=0, zorder=0))
+    escapes = []
+    for e in (e for e in result.events if e.get("kind") == "escape"):
+        end = e["t_end"] if e["t_end"] is not None else result.t_end
+        escapes.append(ax.axvspan(e["t_start"], end, color="tab:red", alpha=0.15, lw=0))
+    ax.set_yscale("log")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("speed")
+    ax.set_title(_title(result) + "\n(grey: leader in an influence zone; red: escapes)", fontsize=9)
+    ax.legend(fontsize=7, ncol=min(sc.n, 5), loc="lower right")
+    fig.tight_layout()
+    return fig, {"lines": lines, "zones": zones, "escapes": escapes}
+
+
+def _figure(ax: Axes | None, size: tuple[float, float]) -> tuple[Figure, Axes]:
+    if ax is not None:
+        return ax.figure, ax
+    fig, ax = plt.subplots(figsize=size)
+    return fig, ax
+
+
+def save_run_figures(result: Result, out_dir: Any, fmt: str = "png") -> list[Any]:
+    """Write ``trajectory``, ``deviation`` and ``speed`` figures of a run into ``out_dir``."""
+    from pathlib import Path
+
+    out = Path(out_dir)
+    written = []
+    makers = {
+        "trajectory": trajectory_3d if result.scenario.dim == 3 else trajectory,
+        "deviation": deviation,
+        "speed": speed,
+    }
+    for name, make in makers.items():
+        fig, _ = make(result)
+        path = out / f"{name}.{fmt}"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written

@@ -1,0 +1,80 @@
+"""The evidence of ``swarmfield reproduce ... --out DIR``: figures for every run and a
+``report.md`` that embeds them beside the comparison with the paper."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from swarmfield.reproduce import Comparison
+from swarmfield.result import Result, write_all
+
+
+def _row(c: Comparison) -> str:
+    s = c.summary
+    v = ", ".join(f"{x:.5f}" for x in s["leader_final_deviation"])
+    p = ", ".join(f"{x:.5f}" for x in c.paper.deviation) or "-"
+    return (
+        f"| {c.label} | {s['planner']} | {s['dt']:g} | {s['status']} | {s['t_end']:.4g} | "
+        f"{c.paper.t_end:g} | {c.ratio:.2f} | ({v}) | ({p}) | {s['path_length'][0]:.2f} | "
+        f"{s['escapes']} | {s['collisions']} |"
+    )
+
+
+def write_figures(result: Result, run_dir: Path) -> list[Path]:
+    """Trajectory and deviation figures of one run, into its folder."""
+    import matplotlib.pyplot as plt
+
+    from swarmfield.plot import deviation, trajectory, trajectory_3d
+
+    paths = []
+    for name, make in (
+        ("trajectory", trajectory_3d if result.scenario.dim == 3 else trajectory),
+        ("deviation", deviation),
+    ):
+        fig, _ = make(result)
+        path = run_dir / f"{name}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def side_by_side(results: dict[str, Result], out: Path) -> Path:
+    """Trajectories of several runs of one scenario next to each other (e.g. apf vs dsa-aapf)."""
+    import matplotlib.pyplot as plt
+
+    from swarmfield.plot import trajectory
+
+    fig, axes = plt.subplots(1, len(results), figsize=(6.5 * len(results), 6))
+    for ax, result in zip(axes, results.values(), strict=True):
+        trajectory(result, ax=ax)
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def write_report(experiment: str, rows: list[Comparison], out: Path, extra: list[Path]) -> Path:
+    """``out/report.md``: the comparison table and every figure, by relative path."""
+    lines = [
+        f"# swarmfield reproduce {experiment}",
+        "",
+        "| run | planner | dt | status | t_end | paper t_end | ratio | V_1(t_end) | paper V_1 | "
+        "leader path | escapes | collisions |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        *(_row(r) for r in rows),
+        "",
+    ]
+    for path in extra:
+        lines += [f"![{path.stem}]({path.relative_to(out).as_posix()})", ""]
+    for r in rows:
+        lines += [
+            f"## {r.label}",
+            "",
+            f"![trajectory]({r.label}/trajectory.png)",
+            f"![deviation]({r.label}/deviation.png)",
+            "",
+        ]
+    text = "\n".join(lines).encode()
+    write_all(out, {"report.md": lambda f: f.write(text)})
+    return out / "report.md"

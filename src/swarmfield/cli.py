@@ -14,8 +14,17 @@ from typing import Annotated
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    ProgressColumn,
+    Task,
+    TextColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
+from rich.text import Text
 
 from swarmfield.errors import SwarmfieldError
 from swarmfield.planners import PLANNERS
@@ -52,6 +61,26 @@ class Format(str, Enum):
 
 
 FormatOpt = Annotated[Format, typer.Option("--format", help="Figure format.")]
+
+
+class _RateColumn(ProgressColumn):
+    """Runs per second."""
+
+    def render(self, task: Task) -> Text:
+        return Text("" if task.speed is None else f"{task.speed:.2f} runs/s")
+
+
+def _progress(label: str, quiet: bool) -> Progress:
+    """A progress bar (runs done, rate, time left), silent with --quiet or off a terminal."""
+    return Progress(
+        TextColumn(label),
+        BarColumn(),
+        MofNCompleteColumn(),
+        _RateColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=quiet or not console.is_terminal,
+    )
 
 
 def _fail(err: SwarmfieldError) -> typer.Exit:
@@ -273,14 +302,7 @@ def reproduce(
         )
         raise typer.Exit(2)
     results: dict[str, Result] = {}
-    with Progress(
-        TextColumn(f"reproduce {experiment}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeRemainingColumn(),
-        console=console,
-        disable=quiet or not console.is_terminal,
-    ) as progress:
+    with _progress(f"reproduce {experiment}", quiet) as progress:
         task = progress.add_task("runs", total=len(list(EXPERIMENTS[experiment]())))
 
         def done(row: Comparison, result: Result) -> None:
@@ -350,14 +372,7 @@ def bench_traps(
         raise typer.Exit(2)
     rows = []
     total = count * len(names)
-    with Progress(
-        TextColumn("trap runs"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeRemainingColumn(),
-        console=console,
-        disable=quiet or not console.is_terminal,
-    ) as progress:
+    with _progress("trap runs", quiet) as progress:
         task = progress.add_task("runs", total=total)
         for row in run_bench(names, count, seed, n_uavs=uavs, jobs=jobs):
             rows.append(row)

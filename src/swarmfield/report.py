@@ -22,21 +22,9 @@ def _row(c: Comparison) -> str:
 
 def write_figures(result: Result, run_dir: Path) -> list[Path]:
     """Trajectory and deviation figures of one run, into its folder."""
-    import matplotlib.pyplot as plt
+    from swarmfield.plot import save_run_figures
 
-    from swarmfield.plot import deviation, trajectory, trajectory_3d
-
-    paths = []
-    for name, make in (
-        ("trajectory", trajectory_3d if result.scenario.dim == 3 else trajectory),
-        ("deviation", deviation),
-    ):
-        fig, _ = make(result)
-        path = run_dir / f"{name}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+    return save_run_figures(result, run_dir, names=("trajectory", "deviation"))
 
 
 def side_by_side(results: dict[str, Result], out: Path) -> Path:

@@ -275,8 +275,14 @@ def _figure(ax: Axes | None, size: tuple[float, float]) -> tuple[Figure, Axes]:
     return fig, ax
 
 
-def save_run_figures(result: Result, out_dir: Any, fmt: str = "png") -> list[Any]:
-    """Write ``trajectory``, ``deviation`` and ``speed`` figures of a run into ``out_dir``."""
+def save_run_figures(
+    result: Result,
+    out_dir: Any,
+    fmt: str = "png",
+    names: tuple[str, ...] = ("trajectory", "deviation", "speed"),
+) -> list[Any]:
+    """Write the named figures of a run (``trajectory``, ``deviation``, ``speed``) into
+    ``out_dir`` as ``<name>.<fmt>``."""
     from pathlib import Path
 
     out = Path(out_dir)
@@ -286,8 +292,8 @@ def save_run_figures(result: Result, out_dir: Any, fmt: str = "png") -> list[Any
         "deviation": deviation,
         "speed": speed,
     }
-    for name, make in makers.items():
-        fig, _ = make(result)
+    for name in names:
+        fig, _ = makers[name](result)
         path = out / f"{name}.{fmt}"
         fig.savefig(path, dpi=110)
         plt.close(fig)

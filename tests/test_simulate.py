@@ -185,3 +185,11 @@ def test_guard_leaves_steps_clear_of_obstacles_unchanged(rng):
     dX = np.array([[1.0, 0.0], [0.0, 0.5]])
     clearance = world.signed_distance(X).min(axis=1)
     np.testing.assert_array_equal(guard_steps(world, X, dX, clearance, 0.1), dX)
+
+
+def test_progress_is_reported_about_200_times_over_t_max():
+    calls: list[float] = []
+    r = simulate(make(sim={"dt": 1e-4, "t_max": 0.05}), progress=calls.append)
+    assert r.status is Status.TIMEOUT
+    assert len(calls) == 200 and calls == sorted(calls)
+    assert calls[-1] == pytest.approx(0.05)

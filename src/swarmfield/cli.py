@@ -20,6 +20,7 @@ from rich.progress import (
     Progress,
     ProgressColumn,
     Task,
+    TaskProgressColumn,
     TextColumn,
     TimeRemainingColumn,
 )
@@ -70,13 +71,14 @@ class _RateColumn(ProgressColumn):
         return Text("" if task.speed is None else f"{task.speed:.2f} runs/s")
 
 
-def _progress(label: str, quiet: bool) -> Progress:
-    """A progress bar (runs done, rate, time left), silent with --quiet or off a terminal."""
+def _progress(label: str, quiet: bool, runs: bool = True) -> Progress:
+    """A progress bar (runs done, rate, time left; or simulated time for one run), silent with
+    --quiet or off a terminal."""
+    counts = (MofNCompleteColumn(), _RateColumn()) if runs else (TaskProgressColumn(),)
     return Progress(
         TextColumn(label),
         BarColumn(),
-        MofNCompleteColumn(),
-        _RateColumn(),
+        *counts,
         TimeRemainingColumn(),
         console=console,
         disable=quiet or not console.is_terminal,
@@ -146,7 +148,9 @@ def run(
         sc = load_scenario(scenario, sets)
     except SwarmfieldError as err:
         raise _fail(err) from None
-    result = simulate(sc)
+    with _progress(f"{sc.name} (simulated s)", quiet, runs=False) as bar:
+        task = bar.add_task("sim", total=sc.sim.t_max)
+        result = simulate(sc, progress=lambda t: bar.update(task, completed=t))
     written = []
     if out is not None:
         result.save(out)

@@ -14,6 +14,7 @@ same state. The run stops at the first of:
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -74,13 +75,15 @@ def guard_steps(
     return dX * scale[:, None]
 
 
-def simulate(scenario: Scenario) -> Result:
+def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Result:
     """Run a scenario to its stop.
 
     Parameters
     ----------
     scenario
         A validated scenario (:func:`swarmfield.scenario.load_scenario`).
+    progress
+        Called with the simulated time about 200 times over ``t_max`` (for progress bars).
 
     Returns
     -------
@@ -94,6 +97,7 @@ def simulate(scenario: Scenario) -> Result:
     X = scenario.start.copy()
     n = X.shape[0]
     max_steps = round(sim.t_max / sim.dt)
+    report_every = max(1, max_steps // 200)
     frames: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "X", "u", "force", "goals", "zone")}
     path = np.zeros(n)
     min_clearance = np.inf
@@ -146,6 +150,8 @@ def simulate(scenario: Scenario) -> Result:
             dX = guard_steps(scenario.world, X, dX, step.clearance, sim.min_clearance)
         X = X + dX
         k += 1
+        if progress is not None and k % report_every == 0:
+            progress(k * sim.dt)
         if not (np.isfinite(X).all() and (X >= lo).all() and (X <= hi).all()):
             t = round(k * sim.dt, 12)
             status, message = Status.DIVERGED, f"state blew up at step {k} (t={t:.6g})"

@@ -83,7 +83,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     scenario
         A validated scenario (:func:`swarmfield.scenario.load_scenario`).
     progress
-        Called with the simulated time about 200 times over ``t_max`` (for progress bars).
+        Called with the simulated time at every 1/200 of ``t_max`` (for progress bars).
 
     Returns
     -------
@@ -97,7 +97,6 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     X = scenario.start.copy()
     n = X.shape[0]
     max_steps = round(sim.t_max / sim.dt)
-    report_every = max(1, max_steps // 200)
     frames: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "X", "u", "force", "goals", "zone")}
     path = np.zeros(n)
     min_clearance = np.inf
@@ -150,7 +149,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             dX = guard_steps(scenario.world, X, dX, step.clearance, sim.min_clearance)
         X = X + dX
         k += 1
-        if progress is not None and k % report_every == 0:
+        if progress is not None and (200 * k) // max_steps > (200 * (k - 1)) // max_steps:
             progress(k * sim.dt)
         if not (np.isfinite(X).all() and (X >= lo).all() and (X <= hi).all()):
             t = round(k * sim.dt, 12)

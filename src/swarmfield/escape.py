@@ -40,6 +40,9 @@ if TYPE_CHECKING:
     from swarmfield.planners import Field, Planner
     from swarmfield.scenario import EscapeSpec
 
+#: Rotation cap (degrees) used where the paper's interval ``(0, theta_c - pi/c]`` is empty
+#: and no ``max_rotation`` is set.
+FALLBACK_ROTATION_DEG = 10.0
 #: Points checked along a candidate's path per unit of ``clearance``.
 _PATH_SAMPLES_PER_CLEARANCE = 2
 
@@ -192,7 +195,7 @@ class Escape:
             room = theta_c - np.pi / s.c
             # Where theta_c <= pi / c the paper's interval is empty; fall back on the cap.
             cap = np.inf if self.max_rotation is None else self.max_rotation
-            fallback = np.radians(10.0) if self.max_rotation is None else self.max_rotation
+            fallback = np.radians(FALLBACK_ROTATION_DEG) if cap == np.inf else cap
             self.theta_max[new] = np.where(room > 0, np.minimum(room, cap), fallback)
         events = self.planner.events
         for k, i in enumerate(new):

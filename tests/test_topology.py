@@ -41,3 +41,14 @@ def test_laplacian_is_symmetric_psd_with_zero_row_sums(rng):
 def test_connectivity():
     assert topology.is_connected(topology.adjacency(5, PAPER_EDGES))
     assert not topology.is_connected(topology.adjacency(5, [(0, 1), (2, 3), (3, 4)]))
+
+
+def test_laplacian_without_cut_uavs_drops_their_links():
+    from swarmfield.formation import Formation
+
+    f = Formation(np.zeros(2), np.zeros((5, 2)), np.array(PAPER_EDGES))
+    cut = np.array([False, False, False, True, False])
+    kept = [(i, j) for i, j in PAPER_EDGES if not cut[i] and not cut[j]]
+    want = topology.laplacian(topology.adjacency(5, kept)).toarray()
+    np.testing.assert_array_equal(f.laplacian_without(cut), want)
+    np.testing.assert_array_equal(f.laplacian_without(np.zeros(5, dtype=bool)), f.laplacian)

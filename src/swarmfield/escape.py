@@ -176,6 +176,13 @@ class Escape:
         self.accepted = np.zeros(n, dtype=int)
         self.event = np.full(n, -1)
 
+    def suspended(self) -> np.ndarray | None:
+        """UAVs whose communication links are cut while they escape (``suspend_links``), or
+        ``None`` when no link is cut."""
+        if not self.s.suspend_links or not self.active.any():
+            return None
+        return self.active
+
     # -- detection ------------------------------------------------------------------------
     def _start(self, t: float, X: np.ndarray, field: Field, new: np.ndarray) -> None:
         s = self.s

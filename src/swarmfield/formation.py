@@ -49,6 +49,13 @@ class Formation:
         """Number of UAVs."""
         return self.offsets.shape[0]
 
+    def laplacian_without(self, cut: np.ndarray) -> sp.csr_array | np.ndarray:
+        """The Laplacian with every link of the UAVs flagged in ``cut`` removed."""
+        keep = sp.diags_array((~cut).astype(float))
+        a = (keep @ self.adjacency @ keep).tocsr()
+        lap = topology.laplacian(a)
+        return lap.toarray() if self.n < DENSE_BELOW else lap
+
     def targets(self, X: np.ndarray) -> np.ndarray:
         """Virtual targets ``X_gi`` (eq. 2), ``(n, d)``: the leader's goal, else ``X_1 - D_i``."""
         goals = X[0] - self.offsets

@@ -205,11 +205,13 @@ class AAPF(Planner):
         p = self.params
         goals, c, in_zone, k = self._gains(X)
         f = self.formation
+        cut = None if self.escape is None else self.escape.suspended()
+        lap = f.laplacian if cut is None else f.laplacian_without(cut)
         return Field(
             goals,
             c,
             in_zone,
-            aapf.formation_attraction(X, goals, f.offsets, f.laplacian, k),
+            aapf.formation_attraction(X, goals, f.offsets, lap, k),
             aapf.repulsion(c, X, goals, p.k_rep, p.rho0, p.b),
         )
 

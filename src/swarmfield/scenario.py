@@ -188,6 +188,7 @@ class EscapeSpec(_Section):
     slide: bool = True
     with_repulsion: bool = True
     escape_test: Literal["sight", "angle"] = "sight"
+    suspend_links: bool = True
 
 
 class PlannerSpec(_Section):

@@ -32,6 +32,7 @@ All points of a scenario have the same dimension, 2 or 3.
 
 from __future__ import annotations
 
+import copy
 import difflib
 from functools import cached_property
 from itertools import groupby
@@ -454,8 +455,6 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     Values are parsed as YAML scalars or lists (``yaml.safe_load``), never evaluated. Integer
     path parts index lists (``uavs.start.0=[1, 2]``). The result is validated like a file.
     """
-    import copy
-
     out = copy.deepcopy(data)
     for item in overrides:
         path, sep, text = item.partition("=")

@@ -289,6 +289,17 @@ class Scenario(_Section):
         c = self.planner.controller
         return Controller(c.s, c.phi, c.mode)
 
+    def extent(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding box ``(lo, hi)`` of the starts, the final slots ``X_g1 - D_i`` and the
+        obstacles."""
+        f = self.formation_model
+        points = np.vstack([self.start, f.goal - f.offsets])
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        bounds = self.world.bounds()
+        if bounds is not None:
+            lo, hi = np.minimum(lo, bounds[0]), np.maximum(hi, bounds[1])
+        return lo, hi
+
     def per_uav(self, field: str) -> np.ndarray:
         """A per-UAV planner parameter (``h`` or ``tau``) as an ``(n,)`` array."""
         return _per_uav(getattr(self.planner, field), self.n)

@@ -33,13 +33,8 @@ GUARD_SLACK = 1e-9
 
 
 def _scene_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Bounding box of the starts, the goal slots and the obstacles, grown for blow-up tests."""
-    f = scenario.formation_model
-    points = np.vstack([scenario.start, f.goal - f.offsets])
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    bounds = scenario.world.bounds()
-    if bounds is not None:
-        lo, hi = np.minimum(lo, bounds[0]), np.maximum(hi, bounds[1])
+    """The scenario's extent grown by :data:`BLOWUP_FACTOR` scene sizes, for blow-up tests."""
+    lo, hi = scenario.extent()
     margin = BLOWUP_FACTOR * (float(np.max(hi - lo)) + 1.0)
     return lo - margin, hi + margin
 

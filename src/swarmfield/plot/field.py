@@ -31,27 +31,18 @@ def leader_field(scenario: Scenario, points: np.ndarray) -> tuple[np.ndarray, np
     c = scenario.world.query(points, p.rho0)
     k = np.full(points.shape[0], p.k_att0)
     if p.name in _AAPF_FAMILY:
-        U = apf.attraction_potential(points, goals, k) + aapf.repulsion_potential(
-            c, points, goals, p.k_rep, p.rho0, p.b
-        )
-        F = apf.attraction(points, goals, k) + aapf.repulsion(
-            c, points, goals, p.k_rep, p.rho0, p.b
-        )
+        rep_u = aapf.repulsion_potential(c, points, goals, p.k_rep, p.rho0, p.b)
+        rep_f = aapf.repulsion(c, points, goals, p.k_rep, p.rho0, p.b)
     else:
-        U = apf.attraction_potential(points, goals, k) + apf.repulsion_potential(
-            c, points.shape[0], p.k_rep, p.rho0
-        )
-        F = apf.attraction(points, goals, k) + apf.repulsion(c, points.shape[0], p.k_rep, p.rho0)
-    return U, F
+        rep_u = apf.repulsion_potential(c, points.shape[0], p.k_rep, p.rho0)
+        rep_f = apf.repulsion(c, points.shape[0], p.k_rep, p.rho0)
+    return apf.attraction_potential(points, goals, k) + rep_u, apf.attraction(
+        points, goals, k
+    ) + rep_f
 
 
 def _extent(scenario: Scenario, margin: float) -> tuple[np.ndarray, np.ndarray]:
-    f = scenario.formation_model
-    pts = np.vstack([scenario.start, f.goal[None]])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    bounds = scenario.world.bounds()
-    if bounds is not None:
-        lo, hi = np.minimum(lo, bounds[0]), np.maximum(hi, bounds[1])
+    lo, hi = scenario.extent()
     return lo - margin, hi + margin
 
 

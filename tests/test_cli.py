@@ -30,7 +30,9 @@ def test_run_writes_results_and_exits_0_on_goal(tmp_path):
 
 
 def test_run_exits_1_when_the_goal_is_not_reached(tmp_path):
-    res = runner.invoke(app, ["run", GROUP3, "--planner", "apf", "--set", "sim.t_max=0.2"])
+    res = runner.invoke(
+        app, ["run", GROUP3, "--planner", "apf", "--set", "sim.t_max=0.2", "--set", "sim.dt=1e-4"]
+    )
     assert res.exit_code == 1
     assert "timeout" in res.output
 
@@ -109,11 +111,13 @@ def test_bench_traps_writes_one_row_per_run(tmp_path):
         ],
     )
     assert res.exit_code == 0, res.output
-    assert "dsa-aapf" in res.output and "success" in res.output
+    assert "dsa-aapf" in res.output and "leader path ratio" in res.output
     table = pq.read_table(tmp_path / "runs.parquet").to_pylist()
     assert len(table) == 4
     assert {r["planner"] for r in table} == {"apf", "dsa-aapf"}
-    assert {"construction", "opening", "status", "t_end", "leader_path_length"} <= set(table[0])
+    expected = {"construction", "opening", "status", "t_end", "leader_path_length"}
+    assert expected | {"path_ratio", "leader_path_ratio", "worst_path_ratio"} <= set(table[0])
+    assert len(table[0]["path_ratio"]) == 5
 
 
 def test_bench_traps_rejects_unknown_planners():

@@ -107,10 +107,19 @@ def test_paper_traps_hold_apf_and_dsa_aapf_escapes_without_collisions(paper_trap
     assert np.all(np.array(first["trap"]) > lo) and np.all(np.array(first["trap"]) < hi)
 
 
-def test_detection_does_not_fire_on_a_plain_pass():
-    """4.1: the formation slows down round the obstacle but is never trapped."""
-    r = simulate(load_scenario(scenario_path("paper-4.1-group3.yaml"), ["planner.name=dsa-aapf"]))
-    assert r.status.value == "goal_reached" and r.events == []
+def test_detection_on_a_plain_pass_fires_only_for_the_head_on_stall():
+    """4.1: the followers slow down round the obstacle and are never taken for trapped; the
+    leader, flying head-on at it, stalls in front of it (the paper's Fig. 3, case 1) and one
+    short escape takes it round, no slower than aapf's consensus pull does."""
+    path = scenario_path("paper-4.1-group3.yaml")
+    r = simulate(load_scenario(path, ["planner.name=dsa-aapf"]))
+    plain = simulate(load_scenario(path))
+    assert r.status.value == "goal_reached" and r.t_end <= plain.t_end
+    assert [e["uav"] for e in r.events] == [1]
+    (e,) = r.events
+    assert e["outcome"] == "escaped" and e["path"] < 5.0
+    x, y = e["trap"]
+    assert 23.0 < x < 24.5 and abs(y - 11.0) < 0.5
 
 
 def test_literal_paper_escape_does_not_get_out():

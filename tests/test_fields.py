@@ -107,6 +107,32 @@ def test_aapf_formation_attraction_is_minus_gradient_of_eq11(rng):
     np.testing.assert_allclose(F, -per_uav_fd(pot, X), rtol=1e-6, atol=1e-6)
 
 
+def test_gain_readings_on_a_hand_computed_three_uav_chain():
+    """Three UAVs on a line, links 1-2 and 2-3, offsets D = (0, 0), (1, 0), (2, 0).
+
+    Positions (0, 0), (-1, 1), (-3, 0); targets (5, 0), X_1 - D_2 = (-1, 0), X_1 - D_3 = (-2, 0);
+    gains k = (4, 2, 1), k_att0 = 3. With Y = X + D: Y_1 = (0, 0), Y_2 = (0, 1), Y_3 = (-1, 0),
+    so the consensus sums are (L Y)_1 = Y_1 - Y_2 = (0, -1), (L Y)_2 = 2 Y_2 - Y_1 - Y_3 =
+    (1, 2), (L Y)_3 = Y_3 - Y_2 = (-1, -1).
+    """
+    X = np.array([[0.0, 0.0], [-1.0, 1.0], [-3.0, 0.0]])
+    offsets = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    goals = np.array([[5.0, 0.0], [-1.0, 0.0], [-2.0, 0.0]])
+    lap = topology.laplacian(topology.adjacency(3, [(0, 1), (1, 2)])).toarray()
+    k = np.array([4.0, 2.0, 1.0])
+    # goal terms -k_i (X_i - X_gi): (20, 0), (0, -2), (1, 0)
+    goal_only = aapf.formation_attraction(X, goals, offsets, lap, k, 3.0)
+    np.testing.assert_allclose(goal_only, [[20, 3], [-3, -8], [4, 3]])
+    both = aapf.formation_attraction(X, goals, offsets, lap, k)
+    np.testing.assert_allclose(both, [[20, 4], [-2, -6], [2, 1]])
+    # The potentials of both readings have these forces as their per-UAV gradients.
+    directed = np.array([(0, 1), (1, 0), (1, 2), (2, 1)])
+    for c in (3.0, None):
+        pot = lambda P, c=c: aapf.formation_potential(P, goals, offsets, directed, k, c)  # noqa: E731
+        force = aapf.formation_attraction(X, goals, offsets, lap, k, c)
+        np.testing.assert_allclose(force, -per_uav_fd(pot, X), rtol=1e-6, atol=1e-6)
+
+
 def test_eq11_per_uav_terms_sum_to_the_global_potential(rng):
     """Summing the per-UAV consensus halves gives the double sum of eq. 11 with its 1/4."""
     X = rng.normal(size=(5, 2))

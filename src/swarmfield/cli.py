@@ -1,7 +1,8 @@
 """The ``swarmfield`` command: load -> simulate -> save, and the paper's experiments.
 
-Exit codes: 0 the goal was reached (every run, for ``reproduce``), 1 a run ended otherwise,
-2 bad input (one line on stderr naming the field and the problem).
+Exit codes: 0 the goal was reached (for ``reproduce``: every run of the paper's method reached
+it; baselines trapped by design do not count against it), 1 a run ended otherwise, 2 bad input
+(one line on stderr naming the field and the problem).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from rich.text import Text
 
 from swarmfield.errors import SwarmfieldError
 from swarmfield.planners import PLANNERS
-from swarmfield.reproduce import EXPERIMENTS, Comparison, run_experiment
+from swarmfield.reproduce import EXPERIMENTS, Comparison, error_stats, run_experiment
 from swarmfield.result import Result
 from swarmfield.scenario import load_scenario
 from swarmfield.simulate import simulate
@@ -39,8 +40,8 @@ app = typer.Typer(
     no_args_is_help=True,
     help="Multi-UAV formation flight with artificial potential fields (DSA-AAPF).",
 )
-#: Tables are wider than 80 columns; keep them whole when the output is a pipe or a file.
-console = Console(highlight=False, width=max(140, shutil.get_terminal_size().columns))
+#: Tables are wider than 80 columns; keep them whole (180 columns) when the output is a pipe.
+console = Console(highlight=False, width=max(180, shutil.get_terminal_size().columns))
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)]
 SetOpt = Annotated[
@@ -90,8 +91,8 @@ def _fail(err: SwarmfieldError) -> typer.Exit:
     return typer.Exit(2)
 
 
-def _vec(values: list[float]) -> str:
-    return "(" + ", ".join(f"{v:.5f}" for v in values) + ")"
+def _vec(values: list[float], digits: int = 5) -> str:
+    return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
 
 
 def _print_summary(result: Result) -> None:
@@ -111,6 +112,17 @@ def _print_summary(result: Result) -> None:
     console.print(
         f"leader final deviation {_vec(s['leader_final_deviation'])}  "
         f"max |V_i| {s['max_final_deviation']:.3g}"
+    )
+    ratios = s["path_ratio"]
+    console.print(
+        "path ratio "
+        + (
+            f"leader {ratios[0]:.3g}  worst {max(ratios):.3g} (UAV {1 + ratios.index(max(ratios))})"
+            if ratios is not None
+            else f"- ({s['path_ratio_note']})"
+        )
+        + "  path length leader "
+        + f"{s['path_length'][0]:.4g}"
     )
     console.print(
         f"min clearance {'-' if clearance is None else f'{clearance:.3g}'}  "
@@ -270,24 +282,66 @@ def planners() -> None:
         console.print(f"[bold]{name}[/]: {escape(doc)}\n  uses: {', '.join(cls.uses)}")
 
 
+def _pct(error: float | None) -> str:
+    return "-" if error is None else f"{100 * error:+.1f} %"
+
+
+def _signs(v: list[float]) -> str:
+    return "".join("-" if x < 0 else "+" for x in v)
+
+
+def _worst(s: dict) -> tuple[int, list[float]]:
+    """The UAV farthest from its target at the end (1-based) and its deviation."""
+    norms = [sum(x * x for x in v) for v in s["final_deviation"]]
+    i = norms.index(max(norms))
+    return i + 1, s["final_deviation"][i]
+
+
 def _comparison_table(title: str, rows: list[Comparison]) -> Table:
     escape = not any(r.paper.deviation for r in rows)
-    columns = ["run", "dt", "status", "t_end", "paper", "ratio"]
-    columns += ["leader path", "escapes (failed)"] if escape else ["V_1(t_end)", "paper V_1"]
+    columns = ["run", "dt", "status", "t_end", "paper", "error"]
+    if escape:
+        columns += ["leader path", "leader ratio", "worst ratio", "escapes (failed)"]
+    else:
+        columns += ["t_end dt/10", "error dt/10", "worst V_i(t_end)", "paper V", "signs"]
     table = Table(title=title)
     for col in [*columns, "collisions"]:
-        left = col in ("run", "status")
+        left = col in ("run", "status", "signs")
         table.add_column(col, justify="left" if left else "right", no_wrap=True)
     for r in rows:
         s = r.summary
-        cells = [r.label, f"{s['dt']:g}", "escaped" if escape and s["reached"] else s["status"]]
-        cells += [f"{s['t_end']:.4g}", f"{r.paper.t_end:g}", f"{r.ratio:.2f}"]
+        status = "escaped" if escape and s["reached"] else s["status"].replace("goal_", "")
+        cells = [r.label, f"{s['dt']:g}", status, f"{s['t_end']:.4g}", f"{r.paper.t_end:g}"]
+        cells += [_pct(r.error)]
         if escape:
-            cells += [f"{s['path_length'][0]:.2f}", f"{s['escapes']} ({s['escape_failures']})"]
+            ratios = s["path_ratio"] or [float("nan")]
+            cells += [f"{s['path_length'][0]:.2f}", f"{ratios[0]:.2f}", f"{max(ratios):.2f}"]
+            cells += [f"{s['escapes']} ({s['escape_failures']})"]
         else:
-            cells += [_vec(s["leader_final_deviation"]), _vec(list(r.paper.deviation))]
+            c = r.converged
+            cells += ["-", "-"] if c is None else [f"{c['t_end']:.4g}", _pct(r.converged_error)]
+            uav, worst = _worst(s)
+            cells += [f"{_vec(worst, 4)} UAV {uav}", _vec(list(r.paper.deviation), 4)]
+            cells += [f"{_signs(worst)} / {_signs(r.paper.deviation)}"]
         table.add_row(*cells, str(s["collisions"]))
     return table
+
+
+def _error_lines(rows: list[Comparison]) -> list[str]:
+    """The t_end error against the paper as rms and max, at the case's dt and at dt/10."""
+    lines = []
+    for name, errors in (
+        ("", [r.error for r in rows]),
+        (" at dt/10", [r.converged_error for r in rows if r.converged is not None]),
+    ):
+        stats = error_stats(errors) if errors else None
+        if stats is not None:
+            counted = sum(e is not None for e in errors)
+            lines.append(
+                f"t_end error against the paper{name}: rms {100 * stats[0]:.1f} %, "
+                f"max {100 * stats[1]:.1f} % (over the {counted} runs that reached the goal)"
+            )
+    return lines
 
 
 @app.command()
@@ -334,12 +388,17 @@ def reproduce(
         report = write_report(experiment, rows, out, extra)
     if not quiet:
         console.print(_comparison_table(f"{experiment}: ours vs the paper", rows))
+        for line in _error_lines(rows):
+            console.print(line)
+        unexpected = [r.label for r in rows if not r.as_expected]
+        if unexpected:
+            console.print(f"[red]did not reach the goal:[/] {', '.join(unexpected)}")
         if out is not None:
             console.print(
                 f"wrote {escape(str(out))}/ ({len(rows)} runs with figures, comparison.json, "
                 f"{report.name})"
             )
-    raise typer.Exit(0 if all(r.summary["reached"] for r in rows) else 1)
+    raise typer.Exit(0 if all(r.as_expected for r in rows) else 1)
 
 
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks on generated worlds.")
@@ -381,30 +440,30 @@ def bench_traps(
         for row in run_bench(names, count, seed, n_uavs=uavs, jobs=jobs):
             rows.append(row)
             progress.advance(task)
-    table = Table(title=f"{count} trap worlds, seed {seed}, {uavs} UAVs")
+    table = Table(title=f"{count} trap worlds, seed {seed}, {uavs} UAVs (median / p90)")
     for col in (
         "planner",
-        "success",
+        "reached",
         "collisions",
-        "t_end median",
-        "t_end p90",
-        "leader path median",
-        "leader path p90",
+        "t_end (s)",
+        "leader path",
+        "leader path ratio",
+        "worst UAV's ratio",
     ):
         table.add_column(col, justify="left" if col == "planner" else "right", no_wrap=True)
 
-    def fmt(v: float | None) -> str:
-        return "-" if v is None else f"{v:.4g}"
+    def fmt(*values: float | None) -> str:
+        return " / ".join("-" if v is None else f"{v:.3g}" for v in values)
 
     for t in bench_table(rows):
         table.add_row(
             t["planner"],
             f"{t['reached']}/{t['runs']} ({100 * t['success_rate']:.1f} %)",
             str(t["collisions"]),
-            fmt(t["t_end_median"]),
-            fmt(t["t_end_p90"]),
-            fmt(t["path_median"]),
-            fmt(t["path_p90"]),
+            fmt(t["t_end_median"], t["t_end_p90"]),
+            fmt(t["path_median"], t["path_p90"]),
+            fmt(t["ratio_median"], t["ratio_p90"]),
+            fmt(t["worst_ratio_median"]),
         )
     if not quiet:
         console.print(table)

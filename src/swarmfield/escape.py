@@ -43,8 +43,6 @@ if TYPE_CHECKING:
 #: Rotation cap (degrees) used where the paper's interval ``(0, theta_c - pi/c]`` is empty
 #: and no ``max_rotation`` is set.
 FALLBACK_ROTATION_DEG = 10.0
-#: Points checked along a candidate's path per unit of ``clearance``.
-_PATH_SAMPLES_PER_CLEARANCE = 2
 
 
 def rotation_sense(f_att: np.ndarray, f_rep: np.ndarray, rule: str = "cross") -> np.ndarray:
@@ -62,7 +60,7 @@ def rotation_sense(f_att: np.ndarray, f_rep: np.ndarray, rule: str = "cross") ->
         ``(-pi, pi]``; wrong when the two straddle the negative x axis.
     """
     diff = f_att - f_rep
-    if rule == "cross":
+    if rule in ("cross", "trace"):  # "trace" starts from "cross" (see Escape._trace)
         cross = f_att[:, 0] * diff[:, 1] - f_att[:, 1] * diff[:, 0]
         return np.where(cross < 0, -1.0, 1.0)
     if rule == "angles":
@@ -141,6 +139,12 @@ class StallDetector:
 class Escape:
     """Escape state of every UAV of one run, driven by a planner's :meth:`~Planner.step`.
 
+    An escaping UAV flies: its velocity is the scenario's controller (eq. 19) applied to the
+    escape force ``F_e`` (plus the local repulsion with ``with_repulsion``), so it keeps the
+    speeds of the rest of the run. The annealing decides where ``F_e`` points: one iteration
+    (a candidate turn of ``F_e`` and the Metropolis rule) every ``step`` units of path flown
+    (``step_mode: distance``), or every Euler step as printed (``step_mode: controller``).
+
     Parameters
     ----------
     planner
@@ -168,12 +172,16 @@ class Escape:
         self.trap = np.zeros((n, d))
         self.a = np.zeros((n, d))
         self.b = np.zeros((n, d))
+        self.heading = np.zeros((n, d))
         self.phi = np.zeros(n)
+        self.phi_cap = np.full(n, np.inf)
         self.theta_max = np.zeros(n)
         self.magnitude = np.zeros(n)
         self.temperature = np.zeros(n)
         self.iterations = np.zeros(n, dtype=int)
         self.accepted = np.zeros(n, dtype=int)
+        self.flown = np.zeros(n)
+        self.last = sc.start.copy()
         self.event = np.full(n, -1)
 
     def suspended(self) -> np.ndarray | None:
@@ -194,16 +202,37 @@ class Escape:
         self.iterations[new] = 0
         self.accepted[new] = 0
         self.phi[new] = 0.0
+        self.flown[new] = 0.0
+        self.detector.forget(new)
         self.magnitude[new] = np.linalg.norm(f_rep, axis=1)
         sense = np.zeros(new.size)
         if self.deflected:
-            self.a[new], self.b[new], sense = rotation_basis(f_att, f_rep, s.direction_rule)
+            a, b, sense = rotation_basis(f_att, f_rep, s.direction_rule)
             theta_c = angle_between(f_rep, f_att)
             room = theta_c - np.pi / s.c
             # Where theta_c <= pi / c the paper's interval is empty; fall back on the cap.
             cap = np.inf if self.max_rotation is None else self.max_rotation
             fallback = np.radians(FALLBACK_ROTATION_DEG) if cap == np.inf else cap
-            self.theta_max[new] = np.where(room > 0, np.minimum(room, cap), fallback)
+            theta_max = np.where(room > 0, np.minimum(room, cap), fallback)
+            phi_cap = theta_c if s.stop_turning else np.full(new.size, np.inf)
+            if s.direction_rule == "trace":
+                both = np.concatenate([b, -b])
+                length = self._trace(
+                    np.tile(X[new], (2, 1)),
+                    np.tile(a, (2, 1)),
+                    both,
+                    np.tile(theta_max / 2, 2),
+                    np.tile(phi_cap, 2),
+                    np.tile(field.goals[new], (2, 1)),
+                ).reshape(2, -1)
+                flip = length[1] < length[0]
+                b[flip] *= -1.0
+                sense[flip] *= -1.0
+            self.a[new], self.b[new] = a, b
+            self.theta_max[new], self.phi_cap[new] = theta_max, phi_cap
+            self.heading[new] = a
+        else:
+            self.heading[new] = self._random_directions(new.size, X.shape[1])
         events = self.planner.events
         for k, i in enumerate(new):
             self.event[i] = len(events)
@@ -219,82 +248,157 @@ class Escape:
                     "outcome": "unfinished",
                     "iterations": 0,
                     "accepted": 0,
+                    "path": 0.0,
                 }
             )
 
-    # -- one annealing iteration for every escaping UAV -------------------------------------
-    def _candidates(
-        self, X: np.ndarray, idx: np.ndarray, repulsion: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        s = self.s
-        rng = self.planner.rng
+    def _random_directions(self, count: int, d: int) -> np.ndarray:
+        direction = self.planner.rng.normal(size=(count, d))
+        return direction / np.linalg.norm(direction, axis=1, keepdims=True)
+
+    # -- one annealing iteration for the UAVs idx ------------------------------------------
+    def _candidates(self, X: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Candidate headings (unit rows) and the turns that lead to them."""
         if self.deflected:
-            theta = self.theta_max[idx] * (1.0 - rng.random(idx.size))  # in (0, theta_max]
+            theta = self.theta_max[idx] * (1.0 - self.planner.rng.random(idx.size))
+            theta = np.minimum(theta, np.maximum(self.phi_cap[idx] - self.phi[idx], 0.0))
             phi = self.phi[idx] + theta
-            direction = np.cos(phi)[:, None] * self.a[idx] + np.sin(phi)[:, None] * self.b[idx]
-            if s.with_repulsion:
-                direction = self.magnitude[idx, None] * direction + repulsion[idx]
-                direction /= np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-300)
-        else:
-            theta = np.zeros(idx.size)
-            direction = rng.normal(size=(idx.size, X.shape[1]))
-            direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        if s.step_mode == "fixed":
-            move = s.step * direction
-        else:  # the paper's literal step: the controller applied to F_e
-            force = self.magnitude[idx, None] * direction
-            move = self.dt * self.planner.controller(force, self.planner.gamma[idx])
-        return X[idx] + move, theta
+            heading = np.cos(phi)[:, None] * self.a[idx] + np.sin(phi)[:, None] * self.b[idx]
+            return heading, theta
+        return self._random_directions(idx.size, X.shape[1]), np.zeros(idx.size)
 
     def _path_clear(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """Whether the straight paths stay ``clearance`` away from every obstacle."""
+        """Whether the straight paths stay ``clearance`` away from every obstacle.
+
+        Sphere tracing: from each point the path may advance by its clearance less the
+        required ``clearance`` without coming closer; it advances by at least a quarter of
+        ``clearance``, so a path that grazes a wall ends in finitely many steps (an obstacle
+        thinner than that could be missed). Memory does not grow with the path's length.
+        """
         world = self.planner.world
+        clear = np.ones(start.shape[0], dtype=bool)
         if world.n_obstacles == 0:
-            return np.ones(start.shape[0], dtype=bool)
-        length = np.linalg.norm(end - start, axis=1).max(initial=0.0)
-        count = max(2, int(np.ceil(length * _PATH_SAMPLES_PER_CLEARANCE / self.s.clearance)) + 1)
-        f = np.linspace(0.0, 1.0, count)[1:]
-        points = start[:, None, :] + f[None, :, None] * (end - start)[:, None, :]
-        dist = world.signed_distance(points.reshape(-1, start.shape[1])).min(axis=1)
-        return (dist.reshape(start.shape[0], -1) > self.s.clearance).all(axis=1)
+            return clear
+        length = np.linalg.norm(end - start, axis=1)
+        direction = np.divide(
+            end - start, length[:, None], out=np.zeros_like(start), where=length[:, None] > 0
+        )
+        done = np.zeros(start.shape[0])
+        active = np.arange(start.shape[0])
+        least = 0.25 * self.s.clearance
+        while active.size:
+            here = (
+                start[active]
+                + np.minimum(done[active], length[active])[:, None] * direction[active]
+            )
+            room = world.signed_distance(here).min(axis=1) - self.s.clearance
+            clear[active[room <= 0]] = False
+            finished = done[active] >= length[active]
+            done[active] += np.maximum(room, least)
+            active = active[(room > 0) & ~finished]
+        return clear
 
-    def _slide(self, X: np.ndarray, idx: np.ndarray, cand: np.ndarray) -> np.ndarray:
-        """Candidates whose path is blocked, turned along the nearest obstacle's surface."""
-        start = X[idx]
-        move = cand - start
-        _, rho, nearest = self.planner.world.nearest(start)
-        normal = (start - nearest) / np.maximum(rho, 1e-12)[:, None]
-        inward = np.minimum(np.einsum("pd,pd->p", move, normal), 0.0)
-        along = move - inward[:, None] * normal
-        norm = np.linalg.norm(along, axis=1, keepdims=True)
-        length = np.linalg.norm(move, axis=1, keepdims=True)
-        return start + np.divide(along * length, norm, out=np.zeros_like(along), where=norm > 0)
-
-    def _iterate(self, X: np.ndarray, idx: np.ndarray, repulsion: np.ndarray) -> np.ndarray:
-        """One Metropolis iteration (eqs. 20-21) for the UAVs ``idx``; their new positions."""
+    def _escaped(
+        self, X: np.ndarray, trap: np.ndarray, a: np.ndarray, goals: np.ndarray
+    ) -> np.ndarray:
+        """The escape test at positions ``X`` of escapes that began at ``trap`` along ``a``."""
         s = self.s
-        cand, theta = self._candidates(X, idx, repulsion)
-        clear = self._path_clear(X[idx], cand)
+        r = X - trap
+        far = np.linalg.norm(r, axis=1) >= s.min_distance
+        if s.escape_test == "angle":
+            return far & (angle_between(r, a) >= self.theta0) if self.deflected else far
+        # "sight": the way to the target is open, so the field will not lead back in
+        return far & self._path_clear(X, goals)
+
+    def _trace(
+        self,
+        X: np.ndarray,
+        a: np.ndarray,
+        b: np.ndarray,
+        theta: np.ndarray,
+        phi_cap: np.ndarray,
+        goals: np.ndarray,
+    ) -> np.ndarray:
+        """Path length of deterministic escape arcs, ``inf`` where one gets stuck or runs
+        past ``max_length`` before the escape test passes.
+
+        Each arc turns by ``theta`` per ``step`` from ``a`` toward ``b``, up to ``phi_cap``,
+        sliding along walls as the flight does; no annealing, no repulsion. Comparing the arcs
+        of both senses picks the shorter way round (the aim of the paper's Fig. 7).
+        """
+        s = self.s
+        trap = X.copy()
+        length = np.full(X.shape[0], np.inf)
+        phi = np.zeros(X.shape[0])
+        live = np.arange(X.shape[0])
+        for k in range(1, int(np.ceil(s.max_length / s.step)) + 1):
+            phi[live] = np.minimum(phi[live] + theta[live], phi_cap[live])
+            p = phi[live, None]
+            heading = np.cos(p) * a[live] + np.sin(p) * b[live]
+            here = X[live]
+            clear = self._path_clear(here, here + s.step * heading)
+            if s.slide and not clear.all():
+                blocked = np.flatnonzero(~clear)
+                heading[blocked] = self._slide(here[blocked], heading[blocked])
+                ahead = here[blocked] + s.step * heading[blocked]
+                clear[blocked] = self._path_clear(here[blocked], ahead)
+            X[live[clear]] = here[clear] + s.step * heading[clear]
+            live = live[clear]
+            done = self._escaped(X[live], trap[live], a[live], goals[live])
+            length[live[done]] = k * s.step
+            live = live[~done]
+            if live.size == 0:
+                break
+        return length
+
+    def _slide(self, X: np.ndarray, heading: np.ndarray) -> np.ndarray:
+        """Headings with the part into the nearest obstacle's surface removed, renormalised."""
+        _, rho, nearest = self.planner.world.nearest(X)
+        normal = (X - nearest) / np.maximum(rho, 1e-12)[:, None]
+        inward = np.minimum(np.einsum("pd,pd->p", heading, normal), 0.0)
+        along = heading - inward[:, None] * normal
+        norm = np.linalg.norm(along, axis=1, keepdims=True)
+        return np.divide(along, norm, out=np.zeros_like(along), where=norm > 0)
+
+    def _iterate(self, X: np.ndarray, idx: np.ndarray) -> None:
+        """One Metropolis iteration (eqs. 20-21) for the UAVs ``idx``: the candidate heading
+        ``step`` ahead is taken or refused, and the temperature cools."""
+        s = self.s
+        heading, theta = self._candidates(X, idx)
+        ahead = X[idx] + s.step * heading
+        clear = self._path_clear(X[idx], ahead)
         if s.slide and not clear.all():
             blocked = np.flatnonzero(~clear)
-            cand[blocked] = self._slide(X, idx[blocked], cand[blocked])
-            theta[blocked] = 0.0  # a slide along a wall does not turn F_e
-            clear[blocked] = self._path_clear(X[idx[blocked]], cand[blocked])
+            heading[blocked] = self._slide(X[idx[blocked]], heading[blocked])
+            ahead[blocked] = X[idx[blocked]] + s.step * heading[blocked]
+            clear[blocked] = self._path_clear(X[idx[blocked]], ahead[blocked])
         trial = X.copy()
-        trial[idx] = cand
+        trial[idx] = ahead
         energy = self.planner.potential
         part = s.energy if self.deflected else "total"  # plain SA anneals on U itself
         gain = energy(trial, part)[idx] - energy(X, part)[idx]
-        temp = self.temperature[idx]
         u = self.planner.rng.random(idx.size)
         with np.errstate(over="ignore"):
-            metropolis = (gain <= 0) | (u < np.exp(-np.maximum(gain, 0.0) / temp))
+            metropolis = (gain <= 0) | (u < np.exp(-np.maximum(gain, 0.0) / self.temperature[idx]))
         accept = clear & metropolis
         self.phi[idx] += np.where(accept, theta, 0.0)
+        self.heading[idx] = np.where(accept[:, None], heading, self.heading[idx])
         self.accepted[idx] += accept
         self.iterations[idx] += 1
         self.temperature[idx] *= s.beta
-        return np.where(accept[:, None], cand, X[idx])
+
+    def _fly(self, X: np.ndarray, idx: np.ndarray, repulsion: np.ndarray) -> np.ndarray:
+        """Velocities of the escaping UAVs: the controller applied to ``F_e`` (eq. 23), plus
+        the local repulsion with ``with_repulsion``; a heading into a wall slides along it."""
+        heading = self.heading[idx]
+        if self.s.slide:
+            near = ~self._path_clear(X[idx], X[idx] + self.s.step * heading)
+            heading = heading.copy()
+            heading[near] = self._slide(X[idx[near]], heading[near])
+        force = self.magnitude[idx, None] * heading
+        if self.s.with_repulsion:
+            force = force + repulsion[idx]
+        return self.planner.controller(force, self.planner.gamma[idx])
 
     def _finish(self, t: float, idx: np.ndarray, outcome: str) -> None:
         for i in idx:
@@ -304,15 +408,33 @@ class Escape:
                 outcome=outcome,
                 iterations=int(self.iterations[i]),
                 accepted=int(self.accepted[i]),
+                path=float(self.flown[i]),
             )
         self.active[idx] = False
         self.detector.forget(idx)
         self.planner.restart_smoothing(idx)
 
     def update(self, t: float, X: np.ndarray, field: Field, u: np.ndarray) -> np.ndarray:
-        """Velocities with the escaping UAVs' rows replaced by their annealing moves."""
+        """Velocities with the escaping UAVs' rows replaced by their escape flight."""
         s = self.s
         moved = self.detector.push(X)
+        self.flown[self.active] += np.linalg.norm(X - self.last, axis=1)[self.active]
+        self.last = X.copy()
+        idx = np.flatnonzero(self.active)
+        if idx.size:
+            escaped = self._escaped(X[idx], self.trap[idx], self.a[idx], field.goals[idx])
+            with np.errstate(invalid="ignore"):
+                stuck = moved[idx] < s.stall_distance  # held against a wall for a window
+            gave_up = ~escaped & (
+                stuck
+                | (self.temperature[idx] < s.t_min)
+                | (self.iterations[idx] >= s.max_iterations)
+                | (self.flown[idx] >= s.max_length)
+            )
+            if escaped.any():
+                self._finish(t, idx[escaped], "escaped")
+            if gave_up.any():
+                self._finish(t, idx[gave_up], "failed")
         rho_g = np.linalg.norm(X - field.goals, axis=1)
         with np.errstate(invalid="ignore"):
             stalled = moved < s.stall_distance
@@ -326,24 +448,15 @@ class Escape:
         idx = np.flatnonzero(self.active)
         if idx.size == 0:
             return u
-        new_pos = self._iterate(X, idx, field.repulsion)
+        if s.step_mode == "controller":  # as printed: one iteration per Euler step
+            self._iterate(X, idx)
+        else:  # one iteration per `step` of path flown, the first at the start
+            due = idx[(self.flown[idx] >= s.step * self.iterations[idx])]
+            while due.size:
+                self._iterate(X, due)
+                due = due[self.flown[due] >= s.step * self.iterations[due]]
         u = u.copy()
-        u[idx] = (new_pos - X[idx]) / self.dt
-        r = new_pos - self.trap[idx]
-        far = np.linalg.norm(r, axis=1) >= s.min_distance
-        if s.escape_test == "angle" and self.deflected:
-            escaped = far & (angle_between(r, self.a[idx]) >= self.theta0)
-        elif s.escape_test == "angle":
-            escaped = far
-        else:  # "sight": the way to the target is open, so the field will not lead back in
-            escaped = far & self._path_clear(new_pos, field.goals[idx])
-        gave_up = ~escaped & (
-            (self.temperature[idx] < s.t_min) | (self.iterations[idx] >= s.max_iterations)
-        )
-        if escaped.any():
-            self._finish(t + self.dt, idx[escaped], "escaped")
-        if gave_up.any():
-            self._finish(t + self.dt, idx[gave_up], "failed")
+        u[idx] = self._fly(X, idx, field.repulsion)
         return u
 
 

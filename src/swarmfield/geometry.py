@@ -18,6 +18,12 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from shapely.geometry import Point as ShapelyPoint
+from shapely.geometry import Polygon as ShapelyPolygon
+from shapely.geometry import box as shapely_box
+
+#: Vertices of the polygon that stands in for a grown circle in :meth:`Circles.outlines`.
+CIRCLE_OUTLINE_VERTICES = 32
 
 
 class Shape(Protocol):
@@ -33,6 +39,8 @@ class Shape(Protocol):
        ``(uav, local obstacle, distance, normal)`` arrays; ``rho`` is ``signed_distance(X)``.
        For convex shapes an element is the obstacle itself at its signed distance (eq. 9's
        nearest point); a polygon may split into its edges (see :class:`Polygon`).
+    6. ``outlines(margin)``: 2D only, each obstacle grown by ``margin`` as a shapely polygon
+       that contains the grown shape (for shortest-path estimates, :mod:`swarmfield.paths`).
     """
 
     dim: int
@@ -45,6 +53,8 @@ class Shape(Protocol):
     def bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
 
     def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements: ...
+
+    def outlines(self, margin: float) -> list[ShapelyPolygon]: ...
 
 
 Elements = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -95,6 +105,16 @@ class Circles:
     def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
         return _nearest_elements(self, X, rho, radius)
 
+    def outlines(self, margin: float) -> list[ShapelyPolygon]:
+        """Circumscribed regular polygons of the grown circles (they contain the circle)."""
+        k = CIRCLE_OUTLINE_VERTICES
+        grow = 1.0 / np.cos(np.pi / k)
+        quad = k // 4
+        return [
+            ShapelyPoint(c).buffer((r + margin) * grow, quad_segs=quad)
+            for c, r in zip(self.centers, self.radii, strict=True)
+        ]
+
 
 class Boxes:
     """Axis-aligned rectangles (2D) or boxes (3D), given by opposite corners.
@@ -143,6 +163,13 @@ class Boxes:
 
     def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
         return _nearest_elements(self, X, rho, radius)
+
+    def outlines(self, margin: float) -> list[ShapelyPolygon]:
+        """The grown rectangles, with mitred (square) corners."""
+        return [
+            shapely_box(*lo, *hi).buffer(margin, join_style="mitre")
+            for lo, hi in zip(self.lows, self.highs, strict=True)
+        ]
 
 
 class Polygon:
@@ -231,6 +258,10 @@ class Polygon:
         dist = np.sqrt(d2[i, e])
         normal = sign[i, None] * _unit(gap[i, e], dist)
         return near[i], np.zeros_like(i), sign[i] * dist, normal
+
+    def outlines(self, margin: float) -> list[ShapelyPolygon]:
+        """The polygon grown with mitred corners (a mitre contains the rounded growth)."""
+        return [ShapelyPolygon(self.vertices).buffer(margin, join_style="mitre")]
 
 
 @dataclass(frozen=True)

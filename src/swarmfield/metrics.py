@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from swarmfield.escape import escape_counts
+from swarmfield.paths import shortest_paths
 
 if TYPE_CHECKING:
     from swarmfield.result import Result
@@ -56,6 +57,22 @@ def reformation_time(result: Result, tolerance: float = SLOT_TOLERANCE) -> float
     return float(result.t[last + 1 + closed[0]] - result.t[last + 1])
 
 
+def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
+    """Each UAV's path length over the shortest obstacle-free path from its start to its final
+    slot ``X_g1 - D_i`` (:func:`swarmfield.paths.shortest_paths`); 1 is a perfect path.
+
+    Returns the ratios, or ``None`` and the reason where there is no yardstick (3D).
+    """
+    sc = result.scenario
+    if sc.dim != 2:
+        return None, "3D: no shortest-path estimate yet (the 2D visibility graph does not apply)"
+    f = sc.formation_model
+    shortest = shortest_paths(sc.world, sc.start, f.goal - f.offsets)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(shortest > 0, result.path_length / shortest, 1.0)
+    return [float(r) for r in ratio], None
+
+
 def final_deviation(result: Result) -> np.ndarray:
     """``V_i = X_i - X_gi`` at the last recorded frame, ``(n, d)``."""
     return result.X[-1] - result.goals[-1]
@@ -67,6 +84,7 @@ def summary(result: Result) -> dict[str, Any]:
     dev = final_deviation(result)
     clearance = result.min_obstacle_clearance
     escapes, failures = escape_counts(result.events)
+    ratios, ratio_note = path_ratios(result)
     return {
         "scenario": sc.name,
         "status": result.status.value,
@@ -81,11 +99,14 @@ def summary(result: Result) -> dict[str, Any]:
         "dim": sc.dim,
         "seed": sc.seed,
         "leader_final_deviation": dev[0].tolist(),
+        "final_deviation": dev.tolist(),
         "max_final_deviation": float(np.linalg.norm(dev, axis=1).max()),
         "min_obstacle_clearance": float(clearance) if np.isfinite(clearance) else None,
         "min_uav_distance": min_uav_distance(result.X),
         "collisions": result.collisions,
         "path_length": result.path_length.tolist(),
+        "path_ratio": ratios,
+        "path_ratio_note": ratio_note,
         "reformation_time": reformation_time(result),
         "escapes": escapes,
         "escape_failures": failures,

@@ -180,6 +180,7 @@ class AAPF(Planner):
         "rho_g",
         "h",
         "tau",
+        "adaptive_gain",
         "polygon_field",
         "controller",
     )
@@ -190,6 +191,12 @@ class AAPF(Planner):
         self.tau = scenario.per_uav("tau")
         self._smoothed: np.ndarray | None = None
         self._restart = np.zeros(scenario.n, dtype=bool)
+
+    @property
+    def consensus_gain(self) -> float | None:
+        """Gain of eq. 13's consensus term: ``k_att0`` when eq. 18's gain scales the goal term
+        only (``adaptive_gain: goal``), ``None`` (the adaptive gain) for ``both``."""
+        return self.params.k_att0 if self.params.adaptive_gain == "goal" else None
 
     def _gains(self, X: np.ndarray) -> tuple[np.ndarray, Contacts, np.ndarray, np.ndarray]:
         """Targets, contacts, zone flags and adaptive gains (eq. 18) at ``X``."""
@@ -211,7 +218,7 @@ class AAPF(Planner):
             goals,
             c,
             in_zone,
-            aapf.formation_attraction(X, goals, f.offsets, lap, k),
+            aapf.formation_attraction(X, goals, f.offsets, lap, k, self.consensus_gain),
             aapf.repulsion(c, X, goals, p.k_rep, p.rho0, p.b),
         )
 
@@ -236,7 +243,8 @@ class AAPF(Planner):
         if part == "repulsive":
             return rep
         f = self.formation
-        return aapf.formation_potential(X, goals, f.offsets, f.directed_edges, k) + rep
+        edges = f.directed_edges
+        return aapf.formation_potential(X, goals, f.offsets, edges, k, self.consensus_gain) + rep
 
 
 ESCAPE_USES = ("escape",)

@@ -13,9 +13,11 @@ def _row(c: Comparison) -> str:
     s = c.summary
     v = ", ".join(f"{x:.5f}" for x in s["leader_final_deviation"])
     p = ", ".join(f"{x:.5f}" for x in c.paper.deviation) or "-"
+    error = "-" if c.error is None else f"{100 * c.error:+.1f} %"
+    ratio = "-" if s["path_ratio"] is None else f"{s['path_ratio'][0]:.2f}"
     return (
         f"| {c.label} | {s['planner']} | {s['dt']:g} | {s['status']} | {s['t_end']:.4g} | "
-        f"{c.paper.t_end:g} | {c.ratio:.2f} | ({v}) | ({p}) | {s['path_length'][0]:.2f} | "
+        f"{c.paper.t_end:g} | {error} | ({v}) | ({p}) | {s['path_length'][0]:.2f} | {ratio} | "
         f"{s['escapes']} | {s['collisions']} |"
     )
 
@@ -47,9 +49,9 @@ def write_report(experiment: str, rows: list[Comparison], out: Path, extra: list
     lines = [
         f"# swarmfield reproduce {experiment}",
         "",
-        "| run | planner | dt | status | t_end | paper t_end | ratio | V_1(t_end) | paper V_1 | "
-        "leader path | escapes | collisions |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| run | planner | dt | status | t_end | paper t_end | t_end error | V_1(t_end) | "
+        "paper V_1 | leader path | leader path ratio | escapes | collisions |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         *(_row(r) for r in rows),
         "",
     ]

@@ -1,12 +1,15 @@
 """Re-running the paper's experiments and comparing with its published figures.
 
 Each experiment returns :class:`Comparison` rows; with an output folder every run is saved in a
-subfolder and the rows are written to ``comparison.json``.
+subfolder and the rows are written to ``comparison.json``. Table 2 and section 4.2 also run
+every case at a tenth of its time step, to show the time-step-converged value beside the one
+at the paper's step.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from importlib import resources
@@ -19,6 +22,8 @@ from swarmfield.scenario import Scenario, load_scenario
 from swarmfield.simulate import simulate
 
 DIRECTIONS = ("sign", "sat", "smooth")
+#: The converged runs use the case's time step divided by this.
+CONVERGED_DT_DIVISOR = 10
 
 
 def scenario_path(filename: str) -> Path:
@@ -27,65 +32,131 @@ def scenario_path(filename: str) -> Path:
 
 
 @dataclass(frozen=True)
+class Case:
+    """One run of an experiment: its scenario, overrides and the paper's figure for it.
+
+    ``expected`` says whether the paper's method is expected to reach the goal here (a
+    baseline trapped by design is not); ``converged`` asks for a second run at a tenth of the
+    time step.
+    """
+
+    label: str
+    path: Path
+    overrides: list[str]
+    paper: paper.PaperRun
+    expected: bool = True
+    converged: bool = False
+
+
+@dataclass(frozen=True)
 class Comparison:
-    """One of our runs beside the paper's figure for it."""
+    """One of our runs beside the paper's figure for it (and, optionally, the same run at a
+    tenth of the time step)."""
 
     label: str
     summary: dict[str, Any]
     paper: paper.PaperRun
+    expected: bool = True
+    converged: dict[str, Any] | None = None
 
     @property
-    def ratio(self) -> float:
-        """Our ``t_end`` over the paper's."""
-        return self.summary["t_end"] / self.paper.t_end
+    def error(self) -> float | None:
+        """Relative ``t_end`` error against the paper, ``None`` unless the goal was reached."""
+        return _error(self.summary, self.paper)
+
+    @property
+    def converged_error(self) -> float | None:
+        """The same for the run at a tenth of the time step, ``None`` without one."""
+        return None if self.converged is None else _error(self.converged, self.paper)
+
+    @property
+    def as_expected(self) -> bool:
+        """Whether the run ended as the paper's method should: the goal reached where expected
+        (baselines trapped by design count as expected whatever their status)."""
+        return self.summary["reached"] or not self.expected
 
     def as_dict(self) -> dict[str, Any]:
         """Plain-JSON form, as written to ``comparison.json``."""
         s = self.summary
-        return {
+        out = {
             "label": self.label,
             "status": s["status"],
+            "expected_to_reach": self.expected,
             "dt": s["dt"],
             "t_end": s["t_end"],
             "paper_t_end": self.paper.t_end,
-            "ratio": self.ratio,
+            "t_end_error": self.error,
             "leader_final_deviation": s["leader_final_deviation"],
+            "final_deviation": s["final_deviation"],
             "paper_leader_final_deviation": list(self.paper.deviation),
             "planner": s["planner"],
             "leader_path_length": s["path_length"][0],
+            "path_ratio": s["path_ratio"],
             "escapes": s["escapes"],
             "escape_failures": s["escape_failures"],
             "collisions": s["collisions"],
             "min_obstacle_clearance": s["min_obstacle_clearance"],
             "reformation_time": s["reformation_time"],
         }
+        if self.converged is not None:
+            c = self.converged
+            out["converged"] = {
+                "dt": c["dt"],
+                "status": c["status"],
+                "t_end": c["t_end"],
+                "t_end_error": self.converged_error,
+                "final_deviation": c["final_deviation"],
+            }
+        return out
 
 
-def table2_cases() -> Iterator[tuple[str, Path, list[str], paper.PaperRun]]:
-    """The nine configurations of Table 2: label, scenario file, overrides, paper figure."""
+def _error(summary: dict[str, Any], published: paper.PaperRun) -> float | None:
+    return summary["t_end"] / published.t_end - 1.0 if summary["reached"] else None
+
+
+def error_stats(errors: list[float | None]) -> tuple[float, float] | None:
+    """Root-mean-square and largest absolute relative error over the runs that have one."""
+    values = [e for e in errors if e is not None]
+    if not values:
+        return None
+    return math.sqrt(sum(e * e for e in values) / len(values)), max(abs(e) for e in values)
+
+
+def table2_cases() -> Iterator[Case]:
+    """The nine configurations of Table 2."""
     for group in (1, 2, 3):
         for s in DIRECTIONS:
             path = scenario_path(f"paper-4.1-group{group}.yaml")
-            yield f"group{group}-{s}", path, [f"planner.controller.s={s}"], paper.TABLE2[group, s]
+            overrides = [f"planner.controller.s={s}"]
+            yield Case(f"group{group}-{s}", path, overrides, paper.TABLE2[group, s], converged=True)
 
 
-def complex_cases() -> Iterator[tuple[str, Path, list[str], paper.PaperRun]]:
+def complex_cases() -> Iterator[Case]:
     """Section 4.2 with the paper's chosen controller."""
-    yield "complex-sat", scenario_path("paper-4.2-complex.yaml"), [], paper.COMPLEX
+    yield Case(
+        "complex-sat", scenario_path("paper-4.2-complex.yaml"), [], paper.COMPLEX, converged=True
+    )
 
 
 ESCAPE_PLANNERS = ("apf", "sa-apf", "dsa-aapf")
 
 
-def escape_cases() -> Iterator[tuple[str, Path, list[str], paper.PaperRun]]:
-    """Section 4.3: both traps, each with the classical, plain-SA and deflected planners."""
+def escape_cases() -> Iterator[Case]:
+    """Section 4.3: both traps, each with the classical, plain-SA and deflected planners (only
+    the paper's method is expected to get out)."""
     for trap, published in paper.ESCAPE.items():
         for planner in ESCAPE_PLANNERS:
             path = scenario_path(f"paper-4.3-{trap}.yaml")
-            yield f"{trap}-{planner}", path, [f"planner.name={planner}"], published
+            yield Case(
+                f"{trap}-{planner}",
+                path,
+                [f"planner.name={planner}"],
+                published,
+                expected=planner == "dsa-aapf",
+            )
 
 
-EXPERIMENTS: dict[str, Callable[[], Iterator[tuple[str, Path, list[str], paper.PaperRun]]]] = {
+EXPERIMENTS: dict[str, Callable[[], Iterator[Case]]] = {
     "table2": table2_cases,
     "complex": complex_cases,
     "escape": escape_cases,
@@ -107,12 +178,16 @@ def run_experiment(
         Called after each run, for progress reporting.
     """
     rows = []
-    for label, path, overrides, published in EXPERIMENTS[name]():
-        scenario: Scenario = load_scenario(path, overrides)
+    for case in EXPERIMENTS[name]():
+        scenario: Scenario = load_scenario(case.path, case.overrides)
         result = simulate(scenario)
-        row = Comparison(label, result.summary(), published)
+        converged = None
+        if case.converged:
+            fine = f"sim.dt={scenario.sim.dt / CONVERGED_DT_DIVISOR:.6e}"
+            converged = simulate(load_scenario(case.path, [*case.overrides, fine])).summary()
+        row = Comparison(case.label, result.summary(), case.paper, case.expected, converged)
         if out is not None:
-            result.save(out / label)
+            result.save(out / case.label)
         rows.append(row)
         if on_run is not None:
             on_run(row, result)

@@ -178,13 +178,15 @@ class EscapeSpec(_Section):
     max_iterations: Annotated[int, Field(ge=1)] = 2000
     max_attempts: Annotated[int, Field(ge=1)] = 20
     step: Positive = 0.3
-    step_mode: Literal["fixed", "controller"] = "fixed"
+    step_mode: Literal["distance", "controller"] = "distance"
+    max_length: Positive = 30.0
+    stop_turning: bool = True
     clearance: Positive = 0.1
     min_distance: NonNegative = 1.5
     c: Annotated[float, Field(gt=1)] = 1.28
     theta0: Annotated[float, Field(gt=0, le=180)] = 80.0
     max_rotation: Annotated[float, Field(gt=0, le=180)] | None = 10.0
-    direction_rule: Literal["cross", "angles"] = "cross"
+    direction_rule: Literal["trace", "cross", "angles"] = "trace"
     energy: Literal["total", "repulsive"] = "repulsive"
     slide: bool = True
     with_repulsion: bool = True
@@ -204,6 +206,7 @@ class PlannerSpec(_Section):
     rho_g: Positive = 0.2
     h: PerUAV = [1.0]
     tau: PerUAV = [1.0]
+    adaptive_gain: Literal["goal", "both"] = "goal"
     polygon_field: Literal["edges", "nearest"] = "edges"
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
     escape: EscapeSpec = Field(default_factory=EscapeSpec)

@@ -188,6 +188,9 @@ def _run_one(job: tuple[int, int, int, str]) -> dict[str, Any]:
         "escapes": s["escapes"],
         "escape_failures": s["escape_failures"],
         "leader_path_length": s["path_length"][0],
+        "path_ratio": s["path_ratio"],
+        "leader_path_ratio": s["path_ratio"][0],
+        "worst_path_ratio": max(s["path_ratio"]),
         "min_obstacle_clearance": s["min_obstacle_clearance"],
         "wall_time_s": s["wall_time_s"],
     }
@@ -207,14 +210,17 @@ def run_bench(
 
 
 def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per planner: success rate, collisions, median and 90th percentile t_end and leader path
-    length over the runs that reached the goal."""
+    """Per planner: success rate, collisions, and over the runs that reached the goal the median
+    and 90th percentile of ``t_end``, the leader's path length and ``path_ratio``, and the
+    median of the worst UAV's ``path_ratio``."""
     out = []
     for planner in dict.fromkeys(r["planner"] for r in rows):
         mine = [r for r in rows if r["planner"] == planner]
         ok = [r for r in mine if r["reached"]]
         t = np.array([r["t_end"] for r in ok])
         length = np.array([r["leader_path_length"] for r in ok])
+        ratio = np.array([r["leader_path_ratio"] for r in ok])
+        worst = np.array([r["worst_path_ratio"] for r in ok])
 
         def q(a: np.ndarray, p: float) -> float | None:
             return float(np.percentile(a, p)) if a.size else None
@@ -230,6 +236,9 @@ def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "t_end_p90": q(t, 90),
                 "path_median": q(length, 50),
                 "path_p90": q(length, 90),
+                "ratio_median": q(ratio, 50),
+                "ratio_p90": q(ratio, 90),
+                "worst_ratio_median": q(worst, 50),
             }
         )
     return out

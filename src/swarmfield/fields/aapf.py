@@ -25,14 +25,25 @@ def formation_attraction(
     offsets: np.ndarray,
     laplacian: sp.csr_array | np.ndarray,
     k: np.ndarray,
+    k_consensus: np.ndarray | float | None = None,
 ) -> np.ndarray:
     """Goal plus consensus attraction (eq. 13, sign corrected), ``(n, d)``.
 
-    ``F_att,i = -k_i (X_i - X_gi) - k_i sum_j a_ij (Y_i - Y_j)`` with ``Y = X + D``, i.e.
-    ``-k (X - X_g + L Y)``. The printed ``-(D_i - D_j)`` would drive the formation to its mirror
-    image; with eq. 2 the consistent sign is ``+(D_i - D_j)``.
+    ``F_att,i = -k_i (X_i - X_gi) - c_i sum_j a_ij (Y_i - Y_j)`` with ``Y = X + D``, i.e.
+    ``-k (X - X_g) - c L Y``. The printed ``-(D_i - D_j)`` would drive the formation to its
+    mirror image; with eq. 2 the consistent sign is ``+(D_i - D_j)``.
+
+    Parameters
+    ----------
+    k
+        ``(n,)`` gain of the goal term (eq. 18's adaptive ``k_att,i``).
+    k_consensus
+        Gain ``c`` of the consensus term, ``(n,)`` or a scalar; ``None`` means ``k``
+        (eq. 13 as printed, one gain on both terms). Eq. 11 carries a single ``k_att`` over
+        the whole double sum, which reads as ``c = k_att0``.
     """
-    return -k[:, None] * (X - goals + laplacian @ (X + offsets))
+    c = k if k_consensus is None else np.broadcast_to(np.asarray(k_consensus, float), k.shape)
+    return -k[:, None] * (X - goals) - c[:, None] * (laplacian @ (X + offsets))
 
 
 def formation_potential(
@@ -41,22 +52,26 @@ def formation_potential(
     offsets: np.ndarray,
     edges: np.ndarray,
     k: np.ndarray,
+    k_consensus: np.ndarray | float | None = None,
 ) -> np.ndarray:
     """The part of eq. 11 that depends on ``X_i``, per UAV, ``(n,)``.
 
-    ``U_i = k_i ||X_i - X_gi||^2 / 2 + k_i sum_j a_ij ||Y_i - Y_j||^2 / 2``; its gradient in
-    ``X_i`` is ``-F_att,i`` of :func:`formation_attraction`.
+    ``U_i = k_i ||X_i - X_gi||^2 / 2 + c_i sum_j a_ij ||Y_i - Y_j||^2 / 2``; its gradient in
+    ``X_i`` is ``-F_att,i`` of :func:`formation_attraction` with the same gains.
 
     Parameters
     ----------
     edges
         ``(2E, 2)`` directed edge list holding both ``(i, j)`` and ``(j, i)``.
+    k, k_consensus
+        As in :func:`formation_attraction`.
     """
+    c = k if k_consensus is None else np.broadcast_to(np.asarray(k_consensus, float), k.shape)
     Y = X + offsets
     gap = Y[edges[:, 0]] - Y[edges[:, 1]]
     consensus = sum_by_uav(edges[:, 0], np.einsum("ed,ed->e", gap, gap), X.shape[0])
     rel = X - goals
-    return 0.5 * k * (np.einsum("nd,nd->n", rel, rel) + consensus)
+    return 0.5 * (k * np.einsum("nd,nd->n", rel, rel) + c * consensus)
 
 
 def _goal_terms(X: np.ndarray, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

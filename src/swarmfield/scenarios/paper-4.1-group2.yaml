@@ -1,10 +1,11 @@
 # Paper section 4.1, formation reconfiguration around one circular obstacle, Group 2 (k_att0 = 38, k_rep = 10, phi = 2|z|^0.5).
 # The direction function s is chosen at run time: --set planner.controller.s=sign|sat|smooth
 # (sat by default). The paper gives neither the obstacle radius nor rho0; we use R = 0.5 and
-# rho0 = 3 from section 4.3. dt = 2.0e-4: halving it changes t_end by less than 1 %.
+# rho0 = 3 from section 4.3. dt = 5.0e-4, the paper's own step (every published time is a
+# multiple of it); `swarmfield reproduce table2` also runs every case at dt/10.
 name: paper-4.1-group2
 description: "Paper 4.1, Group 2 (k_att0 = 38, k_rep = 10, phi = 2|z|^0.5)."
-sim: {dt: 2.0e-4, t_max: 3.0, tol: 0.01}
+sim: {dt: 5.0e-4, t_max: 3.0, tol: 0.01}
 uavs:
   start: [[1, 11], [1, 16], [1, 4], [1, 21], [1, 1]]   # UAV 1 is the leader
   gamma: [1, 3, 5, 3, 3]

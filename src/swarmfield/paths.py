@@ -1,0 +1,102 @@
+"""Shortest obstacle-free paths in 2D, the yardstick of the ``path_ratio`` metric.
+
+The obstacles are grown by a small margin and merged (shapely); the shortest path between two
+points of the free space then runs straight between convex corners of the grown outlines, so
+it is the shortest path in the visibility graph of those corners plus the two end points
+(Dijkstra, :func:`scipy.sparse.csgraph.dijkstra`). Circles are replaced by circumscribed
+polygons, so the estimate is never shorter than the true shortest path round the grown
+obstacles, and exceeds it by at most ``1 / cos(pi / 32) - 1``, about 0.5 %, on an arc.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+from scipy.sparse import csr_array
+from scipy.sparse.csgraph import dijkstra
+from shapely.ops import unary_union
+
+from swarmfield.geometry import World
+
+#: How far the obstacles are grown, in scene units; the same as the trap scenarios' guard.
+PATH_MARGIN = 0.05
+#: Tolerance of the visibility test: a segment may graze a grown outline by this much.
+_GRAZE = 1e-9
+
+
+def _convex_corners(merged: shapely.Geometry) -> np.ndarray:
+    """Vertices of the merged outlines where the obstacle is locally convex, ``(k, 2)``.
+
+    A shortest path bends only at such corners (it wraps round an obstacle, never into a
+    dent), so the other vertices are left out of the graph.
+    """
+    corners = []
+    for poly in getattr(merged, "geoms", [merged]):
+        rings = [shapely.geometry.polygon.orient(poly, 1.0).exterior]
+        rings += list(shapely.geometry.polygon.orient(poly, 1.0).interiors)
+        for k, ring in enumerate(rings):
+            v = np.asarray(ring.coords)[:-1]
+            prev, nxt = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
+            a, b = v - prev, nxt - v
+            turn = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+            # The exterior runs counter-clockwise (left turns are convex), holes clockwise.
+            corners.append(v[turn > 0] if k == 0 else v[turn < 0])
+    return np.vstack(corners) if corners else np.zeros((0, 2))
+
+
+def _visible(merged_core: shapely.Geometry, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether each segment ``a[k] -> b[k]`` stays out of the (slightly shrunk) obstacles."""
+    segments = shapely.linestrings(np.stack([a, b], axis=1))
+    return ~shapely.intersects(merged_core, segments)
+
+
+def shortest_paths(
+    world: World, starts: np.ndarray, ends: np.ndarray, margin: float = PATH_MARGIN
+) -> np.ndarray:
+    """Length of the shortest path from each start to its end round the grown obstacles.
+
+    Parameters
+    ----------
+    world
+        2D obstacles.
+    starts, ends
+        ``(p, 2)`` end points. Where one lies within ``margin`` of an obstacle, the margin is
+        reduced to half its clearance, so every end point is in the free space.
+    margin
+        How far the obstacles are grown.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(p,)`` lengths; ``inf`` where no obstacle-free path exists.
+    """
+    starts, ends = np.asarray(starts, float), np.asarray(ends, float)
+    if world.dim != 2:
+        raise ValueError("shortest_paths: 2D worlds only")
+    straight = np.linalg.norm(ends - starts, axis=1)
+    if world.n_obstacles == 0:
+        return straight
+    clearance = world.signed_distance(np.vstack([starts, ends])).min(axis=1)
+    margin = float(min(margin, 0.5 * clearance.min()))
+    merged = unary_union([o for s in world.shapes for o in s.outlines(margin)])
+    core = merged.buffer(-_GRAZE)
+    shapely.prepare(core)
+    corners = _convex_corners(merged)
+    k = corners.shape[0]
+    i, j = np.triu_indices(k, 1)
+    see = _visible(core, corners[i], corners[j])
+    i, j = i[see], j[see]
+    out = np.empty(starts.shape[0])
+    for p, (s, e) in enumerate(zip(starts, ends, strict=True)):
+        nodes = np.vstack([corners, s, e])
+        ends_i = np.repeat([k, k + 1], k)
+        ends_j = np.tile(np.arange(k), 2)
+        see_end = _visible(core, nodes[ends_i], nodes[ends_j])
+        rows = np.concatenate([i, ends_i[see_end]])
+        cols = np.concatenate([j, ends_j[see_end]])
+        if _visible(core, s[None], e[None])[0]:
+            rows, cols = np.append(rows, k), np.append(cols, k + 1)
+        weight = np.linalg.norm(nodes[rows] - nodes[cols], axis=1)
+        graph = csr_array((weight, (rows, cols)), shape=(k + 2, k + 2))
+        out[p] = dijkstra(graph, directed=False, indices=k)[k + 1]
+    return out

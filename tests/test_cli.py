@@ -78,6 +78,29 @@ def test_reproduce_complex_prints_ours_beside_the_paper(tmp_path):
     assert (tmp_path / "complex-sat" / "summary.json").exists()
 
 
+def test_reproduce_exits_0_when_only_baselines_are_trapped(monkeypatch):
+    """A trapped baseline is the expected result: exit 0, and no error against the paper for
+    a run that did not reach the goal."""
+    from swarmfield import paper
+    from swarmfield.reproduce import EXPERIMENTS, Case
+
+    path = scenario_path("paper-4.3-left-open.yaml")
+    published = paper.ESCAPE["left-open"]
+    cases = [
+        Case("apf", path, ["planner.name=apf", "sim.t_max=0.2"], published, expected=False),
+        Case("dsa-aapf", path, ["sim.dt=2e-4"], published),
+    ]
+    monkeypatch.setitem(EXPERIMENTS, "escape", lambda: iter(cases))
+    res = runner.invoke(app, ["reproduce", "escape"])
+    assert res.exit_code == 0, res.output
+    apf_row = next(line for line in res.output.splitlines() if line.startswith("│ apf"))
+    assert "timeout" in apf_row and "%" not in apf_row
+    # The same with the paper's method failing: exit 1, and the run is named.
+    cases[1] = Case("dsa-aapf", path, ["sim.dt=2e-4", "sim.t_max=0.05"], published)
+    res = runner.invoke(app, ["reproduce", "escape"])
+    assert res.exit_code == 1 and "did not reach the goal: dsa-aapf" in res.output
+
+
 def test_reproduce_unknown_experiment_exits_2():
     res = runner.invoke(app, ["reproduce", "table3"])
     assert res.exit_code == 2 and "expected one of ['table2', 'complex', 'escape']" in res.output
@@ -117,7 +140,9 @@ def test_bench_traps_writes_one_row_per_run(tmp_path):
     assert {r["planner"] for r in table} == {"apf", "dsa-aapf"}
     expected = {"construction", "opening", "status", "t_end", "leader_path_length"}
     assert expected | {"path_ratio", "leader_path_ratio", "worst_path_ratio"} <= set(table[0])
-    assert len(table[0]["path_ratio"]) == 5
+    for row in table:  # a ratio per UAV where the goal was reached, none where not
+        assert (row["path_ratio"] is None) != row["reached"]
+        assert row["reached"] is False or len(row["path_ratio"]) == 5
 
 
 def test_bench_traps_rejects_unknown_planners():

@@ -141,6 +141,45 @@ def test_literal_paper_escape_does_not_get_out():
     assert r.summary()["escapes"] >= 2  # it "escaped" and was trapped again
 
 
+def test_escape_time_does_not_depend_on_the_time_step():
+    """An escaping UAV flies through the controller, so halving dt moves t_end by < 5 %."""
+    path = scenario_path("paper-4.3-left-open.yaml")
+    coarse = simulate(load_scenario(path, ["sim.dt=2e-4"]))
+    fine = simulate(load_scenario(path, ["sim.dt=1e-4"]))
+    assert coarse.reached and fine.reached and coarse.events and fine.events
+    assert coarse.t_end == pytest.approx(fine.t_end, rel=0.05)
+    # Escaping UAVs fly no faster than the UAVs do outside escapes (no jumps).
+    speed = np.linalg.norm(fine.u, axis=2)
+    escaping = np.zeros(speed.shape, dtype=bool)
+    for e in fine.events:
+        escaping[(fine.t >= e["t_start"]) & (fine.t <= e["t_end"]), e["uav"] - 1] = True
+    assert escaping.any()
+    assert speed[escaping].max() <= speed[~escaping].max()
+
+
+def test_paper_traps_escape_on_short_arcs(paper_traps):
+    """4.3: the leader's path is at most 1.7 times (left-open) and 1.8 times (bottom-open,
+    1.72 today) the shortest obstacle-free one, and t_end is within 35 % of the paper's
+    (-16 % and +31 % today)."""
+    for trap, bound, published in (("left-open", 1.7, 0.355), ("bottom-open", 1.8, 0.466)):
+        s = paper_traps[trap, "dsa-aapf"].summary()
+        assert s["path_ratio"][0] <= bound, trap
+        assert abs(s["t_end"] / published - 1) <= 0.35, trap
+
+
+def test_lookahead_detection_turns_the_leader_away_before_the_trap():
+    """detection: lookahead: the leader's escape starts at the mouth of the U, before it has
+    flown in (the stall detection catches it against the closed end, x > 7)."""
+    path = scenario_path("paper-4.3-left-open.yaml")
+    r = simulate(load_scenario(path, ["planner.escape.detection=lookahead"]))
+    assert r.reached and r.collisions == 0
+    first = r.events[0]
+    assert first["uav"] == 1 and first["outcome"] == "escaped"
+    assert first["trap"][0] < 4.5  # the opening is at x = 3.5
+    stall = simulate(load_scenario(path))
+    assert stall.events[0]["trap"][0] > 7.0
+
+
 def test_3d_cup_escapes():
     path = scenario_path("example-3d-trap.yaml")
     assert simulate(load_scenario(path, ["planner.name=aapf", "sim.t_max=0.6"])).status.value == (
@@ -167,13 +206,19 @@ def test_no_wall_is_crossed_whatever_the_gain():
     assert r.collisions == 0 and r.min_obstacle_clearance > 0
 
 
-def test_generated_traps_success_rate_on_a_fixed_set():
-    """The first 10 worlds of seed 0, not a chosen handful."""
+def test_generated_traps_on_a_fixed_set():
+    """The first 10 worlds of seed 0, not a chosen handful: every one escaped without a
+    collision, on paths within the bounds these worlds give today (leader path_ratio median
+    1.80, p90 1.92; the worst UAV's median 2.65)."""
     rows = list(run_bench(["apf", "dsa-aapf"], 10, seed=0, jobs=1))
     table = {t["planner"]: t for t in bench_table(rows)}
-    assert table["dsa-aapf"]["success_rate"] >= 0.8
-    assert table["dsa-aapf"]["collisions"] == 0
+    dsa = table["dsa-aapf"]
+    assert dsa["success_rate"] == 1.0 and dsa["collisions"] == 0
+    assert dsa["ratio_median"] < 1.9 and dsa["ratio_p90"] < 2.1
+    assert dsa["worst_ratio_median"] < 2.8
     assert table["apf"]["success_rate"] <= 0.2
+    leader = [r["leader_path_ratio"] for r in rows if r["planner"] == "dsa-aapf"]
+    assert min(leader) >= 1.0  # no path is shorter than the shortest one
 
 
 def test_generated_worlds_are_reproducible():

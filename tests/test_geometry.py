@@ -173,3 +173,14 @@ def test_box_distance_and_normal(d, rng):
     smooth = np.abs(np.linalg.norm(grad, axis=1) - 1.0) < 1e-5
     n = boxes.normal(X, np.zeros(len(X), dtype=np.intp))
     np.testing.assert_allclose(n[smooth], grad[smooth], atol=1e-5)
+
+
+def test_segments_clear_sees_a_thin_wall_and_keeps_the_clearance():
+    """A wall 0.01 thick between two points blocks the segment; one passing 0.2 above its
+    end is clear, but not when 0.3 of clearance is asked for."""
+    wall = World([Boxes(np.array([[0.0, -1.0]]), np.array([[0.01, 1.0]]))], dim=2)
+    start = np.array([[-5.0, 0.0], [-5.0, 1.2], [-5.0, 1.2]])
+    end = np.array([[5.0, 0.0], [5.0, 1.2], [5.0, 1.2]])
+    np.testing.assert_array_equal(wall.segments_clear(start[:2], end[:2]), [False, True])
+    assert not wall.segments_clear(start[2:], end[2:], clearance=0.3)[0]
+    assert wall.segments_clear(start[2:], end[2:], clearance=0.1)[0]

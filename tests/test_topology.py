@@ -43,12 +43,13 @@ def test_connectivity():
     assert not topology.is_connected(topology.adjacency(5, [(0, 1), (2, 3), (3, 4)]))
 
 
-def test_laplacian_without_cut_uavs_drops_their_links():
+def test_laplacian_without_cut_links_drops_them():
     from swarmfield.formation import Formation
 
     f = Formation(np.zeros(2), np.zeros((5, 2)), np.array(PAPER_EDGES))
-    cut = np.array([False, False, False, True, False])
-    kept = [(i, j) for i, j in PAPER_EDGES if not cut[i] and not cut[j]]
+    cut = np.array([True, False, False, False, True, False])  # links 1-2 and 3-4
+    kept = [e for e, c in zip(PAPER_EDGES, cut, strict=True) if not c]
     want = topology.laplacian(topology.adjacency(5, kept)).toarray()
     np.testing.assert_array_equal(f.laplacian_without(cut), want)
-    np.testing.assert_array_equal(f.laplacian_without(np.zeros(5, dtype=bool)), f.laplacian)
+    assert want[0, 1] == 0 and want[0, 3] == -1
+    np.testing.assert_array_equal(f.laplacian_without(np.zeros(6, dtype=bool)), f.laplacian)

@@ -114,16 +114,12 @@ def _print_summary(result: Result) -> None:
         f"max |V_i| {s['max_final_deviation']:.3g}"
     )
     ratios = s["path_ratio"]
-    console.print(
-        "path ratio "
-        + (
-            f"leader {ratios[0]:.3g}  worst {max(ratios):.3g} (UAV {1 + ratios.index(max(ratios))})"
-            if ratios is not None
-            else f"- ({s['path_ratio_note']})"
-        )
-        + "  path length leader "
-        + f"{s['path_length'][0]:.4g}"
-    )
+    if ratios is None:
+        ratio = f"- ({s['path_ratio_note']})"
+    else:
+        worst = max(ratios)
+        ratio = f"leader {ratios[0]:.3g}  worst {worst:.3g} (UAV {1 + ratios.index(worst)})"
+    console.print(f"path ratio {ratio}  leader path {s['path_length'][0]:.4g}")
     console.print(
         f"min clearance {'-' if clearance is None else f'{clearance:.3g}'}  "
         f"min UAV distance {'-' if sep is None else f'{sep:.3g}'}  "
@@ -314,8 +310,9 @@ def _comparison_table(title: str, rows: list[Comparison]) -> Table:
         cells = [r.label, f"{s['dt']:g}", status, f"{s['t_end']:.4g}", f"{r.paper.t_end:g}"]
         cells += [_pct(r.error)]
         if escape:
-            ratios = s["path_ratio"] or [float("nan")]
-            cells += [f"{s['path_length'][0]:.2f}", f"{ratios[0]:.2f}", f"{max(ratios):.2f}"]
+            ratios = s["path_ratio"]
+            cells += [f"{s['path_length'][0]:.2f}"]
+            cells += ["-", "-"] if ratios is None else [f"{ratios[0]:.2f}", f"{max(ratios):.2f}"]
             cells += [f"{s['escapes']} ({s['escape_failures']})"]
         else:
             c = r.converged
@@ -419,10 +416,11 @@ def bench_traps(
     jobs: Annotated[
         int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
     ] = None,
+    overrides: SetOpt = None,
     quiet: QuietOpt = False,
 ) -> None:
     """Run planners on seeded U-shaped trap worlds and tabulate how often each gets out."""
-    from swarmfield.traps import bench_table, run_bench, write_runs
+    from swarmfield.traps import bench_table, check_overrides, run_bench, write_runs
 
     names = [p.strip() for p in planners.split(",") if p.strip()]
     unknown = [p for p in names if p not in PLANNERS]
@@ -433,11 +431,16 @@ def bench_traps(
             err=True,
         )
         raise typer.Exit(2)
+    sets = list(overrides or [])
+    try:
+        check_overrides(sets, uavs)
+    except SwarmfieldError as err:
+        raise _fail(err) from None
     rows = []
     total = count * len(names)
     with _progress("trap runs", quiet) as progress:
         task = progress.add_task("runs", total=total)
-        for row in run_bench(names, count, seed, n_uavs=uavs, jobs=jobs):
+        for row in run_bench(names, count, seed, n_uavs=uavs, jobs=jobs, sets=sets):
             rows.append(row)
             progress.advance(task)
     table = Table(title=f"{count} trap worlds, seed {seed}, {uavs} UAVs (median / p90)")

@@ -2,32 +2,36 @@
 
 A UAV is **trapped** when it is inside some obstacle's influence zone, farther than
 ``goal_margin`` from its target, and has moved less than ``stall_distance`` over the last
-``window`` seconds (for the deflected escape also ``theta_c > pi / c``). It then runs an
-annealing loop, one iteration per simulation step, until it has escaped or the loop gives up;
-meanwhile the other UAVs fly on (followers' targets keep following the leader).
+``window`` seconds (for the deflected escape also ``theta_c > pi / c``); with ``detection:
+lookahead`` the leader is also taken as trapped when its own field, followed ahead of it,
+stalls. It then **flies** out: its velocity is the controller (eq. 19) applied to the escape
+force ``F_e`` of constant magnitude ``||F_rep(t_s)||``, while the other UAVs fly on (followers'
+targets keep following the leader).
 
-Each iteration proposes a candidate ``X_n``, rejects it outright if the straight path to it
-comes within ``clearance`` of an obstacle, and otherwise accepts it by the Metropolis rule
-(eq. 20) on the chosen energy; the temperature cools geometrically, ``T <- beta T`` (eq. 21).
+The annealing decides where ``F_e`` points. Every ``step`` units of path flown (or every Euler
+step, ``step_mode: controller``, as printed) it proposes a new heading, refuses it outright if
+the segment ``step`` ahead comes within ``clearance`` of an obstacle, and otherwise takes it by
+the Metropolis rule (eq. 20) on the chosen energy; the temperature cools geometrically,
+``T <- beta T`` (eq. 21).
 
 ``random`` (planner ``sa-apf``)
-    ``X_n = X + step * e``, ``e`` a uniformly random unit vector; the energy is the total
-    potential ``U``, as in the SA-APF literature.
+    A uniformly random heading; the energy is the total potential ``U``, as in the SA-APF
+    literature.
 ``deflected`` (planner ``dsa-aapf``, eqs. 22-23)
-    ``F_e`` starts as ``F_rep(t_s)`` and turns, on every accepted move, by
-    ``theta ~ U(0, theta_max]`` toward ``F_att`` the short way round, ``theta_max =
-    theta_c - pi / c`` capped at ``max_rotation``. The candidate follows ``F_e`` (plus the
-    local repulsion with ``with_repulsion``), sliding along a wall that blocks it (``slide``).
+    ``F_e`` starts as ``F_rep(t_s)`` and turns by ``theta ~ U(0, theta_max]`` toward
+    ``F_att``, ``theta_max = theta_c - pi / c`` capped at ``max_rotation``, and (with
+    ``stop_turning``) no further than ``F_att(t_s)``. A heading into a wall slides along it.
 
 Escaped: ``min_distance`` from the trap and either the way to the target clear
 (``escape_test: sight``) or, as printed, the angle between ``X - X_trap`` and ``F_e(t_s)`` at
-least ``theta0`` (``escape_test: angle``). Rotation sense in 2D: clockwise when
-``cross(F_att, F_att - F_rep) < 0``; ``direction_rule: angles`` is the paper's literal polar
-angle comparison, which goes wrong across +-pi. In 3D the force turns in the plane of ``F_rep``
-and ``F_att``.
+least ``theta0`` (``escape_test: angle``). Rotation sense in 2D: ``direction_rule: trace``
+traces both senses as deterministic arcs and takes the shorter way out; ``cross`` is clockwise
+when ``cross(F_att, F_att - F_rep) < 0``; ``angles`` is the paper's literal polar angle
+comparison, which goes wrong across +-pi. In 3D the force turns in the plane of ``F_rep`` and
+``F_att``.
 
-``docs/escape.md`` gives every parameter's default, the literal reading of each, and why they
-differ.
+``docs/escape.md`` gives every parameter's default, the literal reading of each, and the
+measurements behind each difference.
 """
 
 from __future__ import annotations
@@ -183,18 +187,37 @@ class Escape:
         self.flown = np.zeros(n)
         self.last = sc.start.copy()
         self.event = np.full(n, -1)
+        self.steps = 0
+        self.lookahead_every = max(1, round(settings.window / self.dt))
 
-    def suspended(self) -> np.ndarray | None:
-        """UAVs whose communication links are cut while they escape (``suspend_links``), or
-        ``None`` when no link is cut."""
-        if not self.s.suspend_links or not self.active.any():
+    def suspended(self, X: np.ndarray) -> np.ndarray | None:
+        """Which communication links (rows of ``formation.edges``) are cut at positions
+        ``X``, or ``None`` when none is (``suspend_links``): ``escaping``, every link of an
+        escaping UAV; ``blocked``, every link whose straight line runs through an obstacle;
+        ``never``."""
+        mode = self.s.suspend_links
+        edges = self.planner.formation.edges
+        if mode == "never" or edges.size == 0:
             return None
-        return self.active
+        if mode == "escaping":
+            cut = self.active[edges[:, 0]] | self.active[edges[:, 1]]
+        else:
+            cut = ~self.planner.world.segments_clear(X[edges[:, 0]], X[edges[:, 1]])
+        return cut if cut.any() else None
 
     # -- detection ------------------------------------------------------------------------
-    def _start(self, t: float, X: np.ndarray, field: Field, new: np.ndarray) -> None:
+    def _start(
+        self,
+        t: float,
+        X: np.ndarray,
+        new: np.ndarray,
+        f_att: np.ndarray,
+        f_rep: np.ndarray,
+        goals: np.ndarray,
+    ) -> None:
+        """Begin escapes of the UAVs ``new`` from where they are; ``f_att`` and ``f_rep`` are
+        the forces at the trap (rows of ``new``), ``goals`` their targets."""
         s = self.s
-        f_att, f_rep = field.attraction[new], field.repulsion[new]
         self.active[new] = True
         self.attempts[new] += 1
         self.trap[new] = X[new]
@@ -216,18 +239,9 @@ class Escape:
             theta_max = np.where(room > 0, np.minimum(room, cap), fallback)
             phi_cap = theta_c if s.stop_turning else np.full(new.size, np.inf)
             if s.direction_rule == "trace":
-                both = np.concatenate([b, -b])
-                length = self._trace(
-                    np.tile(X[new], (2, 1)),
-                    np.tile(a, (2, 1)),
-                    both,
-                    np.tile(theta_max / 2, 2),
-                    np.tile(phi_cap, 2),
-                    np.tile(field.goals[new], (2, 1)),
-                ).reshape(2, -1)
-                flip = length[1] < length[0]
-                b[flip] *= -1.0
-                sense[flip] *= -1.0
+                turned = self._shortest_arc(X[new], goals, a, b, theta_max, phi_cap)
+                sense = np.where(np.einsum("pd,pd->p", turned, b) < 0, -sense, sense)
+                b = turned
             self.a[new], self.b[new] = a, b
             self.theta_max[new], self.phi_cap[new] = theta_max, phi_cap
             self.heading[new] = a
@@ -252,6 +266,27 @@ class Escape:
                 }
             )
 
+    def _shortest_arc(
+        self,
+        X: np.ndarray,
+        goals: np.ndarray,
+        a: np.ndarray,
+        b: np.ndarray,
+        theta_max: np.ndarray,
+        phi_cap: np.ndarray,
+    ) -> np.ndarray:
+        """``b`` turned round where the arc from ``F_rep`` turning the other way (eq. 22's other
+        sense) is shorter (:meth:`_trace`); where neither gets out, the rule's sense stays."""
+        length = self._trace(
+            np.tile(X, (2, 1)),
+            np.tile(a, (2, 1)),
+            np.concatenate([b, -b]),
+            np.tile(theta_max / 2, 2),
+            np.tile(phi_cap, 2),
+            np.tile(goals, (2, 1)),
+        ).reshape(2, -1)
+        return np.where((length[1] < length[0])[:, None], -b, b)
+
     def _random_directions(self, count: int, d: int) -> np.ndarray:
         direction = self.planner.rng.normal(size=(count, d))
         return direction / np.linalg.norm(direction, axis=1, keepdims=True)
@@ -268,35 +303,47 @@ class Escape:
         return self._random_directions(idx.size, X.shape[1]), np.zeros(idx.size)
 
     def _path_clear(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """Whether the straight paths stay ``clearance`` away from every obstacle.
+        """Whether the straight paths stay ``clearance`` away from every obstacle."""
+        return self.planner.world.segments_clear(start, end, self.s.clearance)
 
-        Sphere tracing: from each point the path may advance by its clearance less the
-        required ``clearance`` without coming closer; it advances by at least a quarter of
-        ``clearance``, so a path that grazes a wall ends in finitely many steps (an obstacle
-        thinner than that could be missed). Memory does not grow with the path's length.
-        """
-        world = self.planner.world
-        clear = np.ones(start.shape[0], dtype=bool)
-        if world.n_obstacles == 0:
-            return clear
-        length = np.linalg.norm(end - start, axis=1)
-        direction = np.divide(
-            end - start, length[:, None], out=np.zeros_like(start), where=length[:, None] > 0
-        )
-        done = np.zeros(start.shape[0])
-        active = np.arange(start.shape[0])
-        least = 0.25 * self.s.clearance
-        while active.size:
-            here = (
-                start[active]
-                + np.minimum(done[active], length[active])[:, None] * direction[active]
-            )
-            room = world.signed_distance(here).min(axis=1) - self.s.clearance
-            clear[active[room <= 0]] = False
-            finished = done[active] >= length[active]
-            done[active] += np.maximum(room, least)
-            active = active[(room > 0) & ~finished]
-        return clear
+    def _deflectable(self, f_att: np.ndarray, f_rep: np.ndarray) -> np.ndarray:
+        """The deflected rule's precondition ``theta_c > pi / c`` (section 3.3)."""
+        return angle_between(f_rep, f_att) > np.pi / self.s.c
+
+    def _look_ahead(
+        self, X: np.ndarray, goals: np.ndarray, uavs: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Follow each UAV's own field (:meth:`Planner.own_field`) ahead of it in steps of
+        ``step``, up to ``lookahead`` units; a UAV is heading into a trap when its path stalls
+        (moves less than a step over four) inside a zone, away from its target, where the
+        escape rule applies. A path that reaches its target or leaves every zone is clear.
+        Returns the verdicts and the forces where each path ended."""
+        s = self.s
+        P = X.copy()
+        history = [P.copy()]
+        trapped = np.zeros(X.shape[0], dtype=bool)
+        live = np.arange(X.shape[0])
+        f_att = np.zeros_like(X)
+        f_rep = np.zeros_like(X)
+        for _ in range(int(np.ceil(s.lookahead / s.step))):
+            if live.size == 0:
+                break
+            att, rep, zone = self.planner.own_field(P[live], goals[live], uavs[live])
+            f_att[live], f_rep[live] = att, rep
+            away = np.linalg.norm(P[live] - goals[live], axis=1) > s.goal_margin
+            force = att + rep
+            norm = np.linalg.norm(force, axis=1, keepdims=True)
+            P[live] += s.step * np.divide(force, norm, out=np.zeros_like(force), where=norm > 0)
+            history.append(P.copy())
+            stalled = np.zeros(live.size, dtype=bool)
+            if len(history) > 4:
+                stalled = np.linalg.norm(P[live] - history[-5][live], axis=1) < s.step
+            hit = stalled & zone & away
+            if self.deflected:
+                hit &= self._deflectable(att, rep)
+            trapped[live[hit]] = True
+            live = live[~stalled & zone & away]
+        return trapped, f_att, f_rep
 
     def _escaped(
         self, X: np.ndarray, trap: np.ndarray, a: np.ndarray, goals: np.ndarray
@@ -438,13 +485,24 @@ class Escape:
         rho_g = np.linalg.norm(X - field.goals, axis=1)
         with np.errstate(invalid="ignore"):
             stalled = moved < s.stall_distance
-        trapped = stalled & field.in_zone & (rho_g > s.goal_margin)
+        free = ~self.active & (self.attempts < s.max_attempts)
+        trapped = stalled & field.in_zone & (rho_g > s.goal_margin) & free
         if self.deflected:  # the rule needs theta_c > pi / c (section 3.3)
-            theta_c = angle_between(field.repulsion, field.attraction)
-            trapped &= theta_c > np.pi / s.c
-        new = np.flatnonzero(trapped & ~self.active & (self.attempts < s.max_attempts))
+            trapped &= self._deflectable(field.attraction, field.repulsion)
+        new = np.flatnonzero(trapped)
         if new.size:
-            self._start(t, X, field, new)
+            self._start(t, X, new, field.attraction[new], field.repulsion[new], field.goals[new])
+        self.steps += 1
+        if s.detection == "lookahead" and self.steps % self.lookahead_every == 0:
+            # The leader only: a follower's target moves with the leader, so a trap
+            # predicted for it comes and goes (docs/escape.md).
+            probe = np.flatnonzero(free & ~trapped & field.in_zone & (rho_g > s.goal_margin))
+            probe = probe[probe == 0]
+            if probe.size:
+                ahead, f_att, f_rep = self._look_ahead(X[probe], field.goals[probe], probe)
+                if ahead.any():
+                    new = probe[ahead]
+                    self._start(t, X, new, f_att[ahead], f_rep[ahead], field.goals[new])
         idx = np.flatnonzero(self.active)
         if idx.size == 0:
             return u

@@ -33,6 +33,9 @@ class Formation:
     adjacency: sp.csr_array = field(init=False, repr=False)
     laplacian: sp.csr_array | np.ndarray = field(init=False, repr=False)
     directed_edges: np.ndarray = field(init=False, repr=False)
+    _cut_laplacians: dict[bytes, sp.csr_array | np.ndarray] = field(
+        init=False, repr=False, default_factory=dict
+    )
 
     def __post_init__(self) -> None:
         n = self.offsets.shape[0]
@@ -50,11 +53,13 @@ class Formation:
         return self.offsets.shape[0]
 
     def laplacian_without(self, cut: np.ndarray) -> sp.csr_array | np.ndarray:
-        """The Laplacian with every link of the UAVs flagged in ``cut`` removed."""
-        keep = sp.diags_array((~cut).astype(float))
-        a = (keep @ self.adjacency @ keep).tocsr()
-        lap = topology.laplacian(a)
-        return lap.toarray() if self.n < DENSE_BELOW else lap
+        """The Laplacian with the links flagged in ``cut`` (``(E,)``, rows of ``edges``)
+        removed; each distinct cut is built once."""
+        key = np.packbits(cut).tobytes()
+        if key not in self._cut_laplacians:
+            lap = topology.laplacian(topology.adjacency(self.n, self.edges[~cut]))
+            self._cut_laplacians[key] = lap.toarray() if self.n < DENSE_BELOW else lap
+        return self._cut_laplacians[key]
 
     def targets(self, X: np.ndarray) -> np.ndarray:
         """Virtual targets ``X_gi`` (eq. 2), ``(n, d)``: the leader's goal, else ``X_1 - D_i``."""

@@ -22,6 +22,8 @@ from shapely.geometry import Point as ShapelyPoint
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.geometry import box as shapely_box
 
+#: Smallest advance of :meth:`World.segments_clear`, as a fraction of the clearance asked for.
+SEGMENT_LEAST_ADVANCE = 0.25
 #: Vertices of the polygon that stands in for a grown circle in :meth:`Circles.outlines`.
 CIRCLE_OUTLINE_VERTICES = 32
 
@@ -336,6 +338,39 @@ class World:
             np.concatenate(normal),
             clearance,
         )
+
+    def segments_clear(
+        self, start: np.ndarray, end: np.ndarray, clearance: float = 0.0
+    ) -> np.ndarray:
+        """Whether each straight segment ``start[k] -> end[k]`` keeps more than ``clearance``
+        from every obstacle, ``(p,)``.
+
+        Sphere tracing: from each point the segment may advance by its clearance less the
+        required one without coming closer; it advances by at least
+        :data:`SEGMENT_LEAST_ADVANCE` times ``clearance`` (or of the segment, when
+        ``clearance`` is 0), so a segment that grazes a wall is settled in finitely many
+        steps (an obstacle thinner than that advance could be missed). Memory does not grow
+        with the segment's length.
+        """
+        clear = np.ones(start.shape[0], dtype=bool)
+        if self.n_obstacles == 0:
+            return clear
+        length = np.linalg.norm(end - start, axis=1)
+        direction = np.divide(
+            end - start, length[:, None], out=np.zeros_like(start), where=length[:, None] > 0
+        )
+        least = SEGMENT_LEAST_ADVANCE * np.where(clearance > 0, clearance, length)
+        done = np.zeros(start.shape[0])
+        active = np.arange(start.shape[0])
+        while active.size:
+            along = np.minimum(done[active], length[active])
+            room = self.signed_distance(start[active] + along[:, None] * direction[active])
+            room = room.min(axis=1) - clearance
+            clear[active[room <= 0]] = False
+            finished = done[active] >= length[active]
+            done[active] += np.maximum(room, least[active])
+            active = active[(room > 0) & ~finished]
+        return clear
 
     def nearest(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each UAV's nearest obstacle: its index ``(n,)``, the signed distance ``rho`` ``(n,)``

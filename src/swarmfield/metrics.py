@@ -61,9 +61,12 @@ def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
     """Each UAV's path length over the shortest obstacle-free path from its start to its final
     slot ``X_g1 - D_i`` (:func:`swarmfield.paths.shortest_paths`); 1 is a perfect path.
 
-    Returns the ratios, or ``None`` and the reason where there is no yardstick (3D).
+    Returns the ratios, or ``None`` and the reason: the run did not reach the goal (its paths
+    are not complete), or there is no yardstick (3D).
     """
     sc = result.scenario
+    if not result.reached:
+        return None, "the goal was not reached, so the paths are not complete"
     if sc.dim != 2:
         return None, "3D: no shortest-path estimate yet (the 2D visibility graph does not apply)"
     f = sc.formation_model

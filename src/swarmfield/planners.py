@@ -9,7 +9,9 @@ A planner turns positions into velocities. The contract every planner keeps:
    :class:`Step`.
 3. :meth:`Planner.potential` gives each UAV's potential energy ``U`` at a configuration, the
    energy of the Metropolis rule (eq. 20).
-4. ``events`` lists what happened during the run (dicts with at least ``kind``, ``uav``, ``t``).
+4. :meth:`Planner.own_field` gives the field a UAV would feel alone (its own target and the
+   obstacles, no consensus), at any points, for look-ahead.
+5. ``events`` lists what happened during the run (dicts with at least ``kind``, ``uav``, ``t``).
 
 :func:`swarmfield.simulate.simulate` is the only loop that calls a planner.
 """
@@ -118,6 +120,15 @@ class Planner(ABC):
         """Each UAV's potential ``U`` at positions ``X``, ``(n,)``: ``part="total"`` or only
         the ``"repulsive"`` part."""
 
+    @abstractmethod
+    def own_field(
+        self, P: np.ndarray, goals: np.ndarray, uavs: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The field each of the UAVs ``uavs`` would feel alone at the points ``P`` with fixed
+        targets ``goals``: attraction to its target and repulsion, without the consensus
+        term; and whether each point is in an influence zone. Rows are independent, so a
+        look-ahead can probe several points at once."""
+
     def smooth(self, force: np.ndarray) -> np.ndarray:
         """The force the controller acts on; the raw resultant unless a subclass smooths it."""
         return force
@@ -155,6 +166,14 @@ class APF(Planner):
             apf.attraction(X, goals, p.k_att0),
             apf.repulsion(c, X.shape[0], p.k_rep, p.rho0),
         )
+
+    def own_field(
+        self, P: np.ndarray, goals: np.ndarray, uavs: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p = self.params
+        c = self.contacts(P)
+        rep = apf.repulsion(c, P.shape[0], p.k_rep, p.rho0)
+        return apf.attraction(P, goals, p.k_att0), rep, c.clearance < p.rho0
 
     def potential(self, X: np.ndarray, part: str = "total") -> np.ndarray:
         p = self.params
@@ -198,21 +217,24 @@ class AAPF(Planner):
         only (``adaptive_gain: goal``), ``None`` (the adaptive gain) for ``both``."""
         return self.params.k_att0 if self.params.adaptive_gain == "goal" else None
 
-    def _gains(self, X: np.ndarray) -> tuple[np.ndarray, Contacts, np.ndarray, np.ndarray]:
-        """Targets, contacts, zone flags and adaptive gains (eq. 18) at ``X``."""
+    def _gains(
+        self, X: np.ndarray, goals: np.ndarray | None = None, uavs: np.ndarray | slice = slice(None)
+    ) -> tuple[np.ndarray, Contacts, np.ndarray, np.ndarray]:
+        """Targets (the formation's unless given), contacts, zone flags and adaptive gains
+        (eq. 18) at ``X``, for the UAVs ``uavs`` (all by default)."""
         p = self.params
-        goals = self.formation.targets(X)
+        goals = self.formation.targets(X) if goals is None else goals
         c = self.contacts(X)
         in_zone = c.clearance < p.rho0
         rho_g = np.linalg.norm(X - goals, axis=1)
-        k = aapf.adaptive_gain(in_zone, rho_g, p.k_att0, self.h, self.tau, p.rho_g)
+        k = aapf.adaptive_gain(in_zone, rho_g, p.k_att0, self.h[uavs], self.tau[uavs], p.rho_g)
         return goals, c, in_zone, k
 
     def evaluate(self, X: np.ndarray) -> Field:
         p = self.params
         goals, c, in_zone, k = self._gains(X)
         f = self.formation
-        cut = None if self.escape is None else self.escape.suspended()
+        cut = None if self.escape is None else self.escape.suspended(X)
         lap = f.laplacian if cut is None else f.laplacian_without(cut)
         return Field(
             goals,
@@ -221,6 +243,14 @@ class AAPF(Planner):
             aapf.formation_attraction(X, goals, f.offsets, lap, k, self.consensus_gain),
             aapf.repulsion(c, X, goals, p.k_rep, p.rho0, p.b),
         )
+
+    def own_field(
+        self, P: np.ndarray, goals: np.ndarray, uavs: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p = self.params
+        _, c, in_zone, k = self._gains(P, goals, uavs)
+        rep = aapf.repulsion(c, P, goals, p.k_rep, p.rho0, p.b)
+        return -k[:, None] * (P - goals), rep, in_zone
 
     def smooth(self, force: np.ndarray) -> np.ndarray:
         """Eq. 17: ``F' = alpha F'_prev + (1 - alpha) F``, starting from ``F'(0) = F(0)``."""

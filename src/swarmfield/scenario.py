@@ -169,6 +169,8 @@ class EscapeSpec(_Section):
     Angles are in degrees. Used by ``sa-apf`` and ``dsa-aapf``.
     """
 
+    detection: Literal["stall", "lookahead"] = "stall"
+    lookahead: Positive = 15.0
     window: Positive = 0.01
     stall_distance: Positive = 0.1
     goal_margin: NonNegative = 0.5
@@ -189,9 +191,9 @@ class EscapeSpec(_Section):
     direction_rule: Literal["trace", "cross", "angles"] = "trace"
     energy: Literal["total", "repulsive"] = "repulsive"
     slide: bool = True
-    with_repulsion: bool = True
+    with_repulsion: bool = False
     escape_test: Literal["sight", "angle"] = "sight"
-    suspend_links: bool = True
+    suspend_links: Literal["escaping", "blocked", "never"] = "escaping"
 
 
 class PlannerSpec(_Section):

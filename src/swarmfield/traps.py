@@ -172,11 +172,13 @@ def trap_world(seed: int, index: int, n_uavs: int = 5) -> tuple[TrapSpec, dict[s
         return spec, data
 
 
-def _run_one(job: tuple[int, int, int, str]) -> dict[str, Any]:
-    seed, index, n_uavs, planner = job
+def _run_one(job: tuple[int, int, int, str, tuple[str, ...]]) -> dict[str, Any]:
+    seed, index, n_uavs, planner, sets = job
     spec, data = trap_world(seed, index, n_uavs)
-    result = simulate(scenario_from_dict(apply_overrides(data, [f"planner.name={planner}"])))
+    overrides = [*sets, f"planner.name={planner}"]
+    result = simulate(scenario_from_dict(apply_overrides(data, overrides), source=spec_name(spec)))
     s = result.summary()
+    ratios = s["path_ratio"]
     return {
         **asdict(spec),
         "seed": seed,
@@ -188,19 +190,40 @@ def _run_one(job: tuple[int, int, int, str]) -> dict[str, Any]:
         "escapes": s["escapes"],
         "escape_failures": s["escape_failures"],
         "leader_path_length": s["path_length"][0],
-        "path_ratio": s["path_ratio"],
-        "leader_path_ratio": s["path_ratio"][0],
-        "worst_path_ratio": max(s["path_ratio"]),
+        "path_ratio": ratios,
+        "leader_path_ratio": None if ratios is None else ratios[0],
+        "worst_path_ratio": None if ratios is None else max(ratios),
         "min_obstacle_clearance": s["min_obstacle_clearance"],
         "wall_time_s": s["wall_time_s"],
     }
 
 
+def spec_name(spec: TrapSpec) -> str:
+    """How a generated world is named in messages."""
+    return f"trap world {spec.index}"
+
+
+def check_overrides(sets: list[str], n_uavs: int = 5) -> None:
+    """Validate ``--set`` overrides against world 0 of seed 0, so a typo fails before a batch
+    starts; raises :class:`~swarmfield.errors.ScenarioError`."""
+    _, data = trap_world(0, 0, n_uavs)
+    scenario_from_dict(apply_overrides(data, sets), source="--set")
+
+
 def run_bench(
-    planners: list[str], count: int, seed: int, n_uavs: int = 5, jobs: int | None = None
+    planners: list[str],
+    count: int,
+    seed: int,
+    n_uavs: int = 5,
+    jobs: int | None = None,
+    sets: list[str] | None = None,
 ) -> Iterator[dict[str, Any]]:
-    """Run every planner on trap worlds ``0 .. count-1`` of ``seed``; yields one row per run."""
-    work = [(seed, i, n_uavs, p) for i in range(count) for p in planners]
+    """Run every planner on trap worlds ``0 .. count-1`` of ``seed``; yields one row per run.
+
+    ``sets`` are ``key.path=value`` overrides applied to every world (e.g. ``sim.dt=1e-4``).
+    """
+    extra = tuple(sets or ())
+    work = [(seed, i, n_uavs, p, extra) for i in range(count) for p in planners]
     workers = jobs or os.cpu_count() or 1
     if workers == 1:
         yield from map(_run_one, work)

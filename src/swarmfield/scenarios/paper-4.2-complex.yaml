@@ -2,10 +2,11 @@
 # The paper does not give its layout; this one is ours: ten circles of radius 0.5 between the
 # start (x = 1) and the goal (x = 50), four of them on the leader's straight line (y = 11) and
 # three pairs forming gates 4-5 units wide, so every UAV is deflected several times. Everything
-# else is kept from 4.1, Group 3 with the paper's chosen controller (sat, fixed-time).
+# else is kept from 4.1, Group 3 with the paper's chosen controller (sat, fixed-time), and its
+# time step 5e-4 (`swarmfield reproduce complex` also runs dt/10).
 name: paper-4.2-complex
 description: "Paper 4.2: ten circular obstacles between start and goal (our layout)."
-sim: {dt: 1.0e-4, t_max: 3.0, tol: 0.01}
+sim: {dt: 5.0e-4, t_max: 3.0, tol: 0.01}
 uavs:
   start: [[1, 11], [1, 16], [1, 4], [1, 21], [1, 1]]
   gamma: [1, 3, 5, 3, 3]

@@ -1,0 +1,83 @@
+"""Shortest obstacle-free paths (the yardstick of path_ratio) against hand-computed detours."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import make
+from swarmfield.geometry import Boxes, Circles, Polygon, World
+from swarmfield.metrics import path_ratios
+from swarmfield.paths import shortest_paths
+from swarmfield.simulate import simulate
+
+
+def box_world() -> World:
+    return World([Boxes(np.array([[-1.0, -1.0]]), np.array([[1.0, 1.0]]))], dim=2)
+
+
+@pytest.mark.parametrize("margin", [1e-9, 0.05, 0.2])
+def test_detour_round_one_box(margin):
+    """From (-3, 0) to (3, 0) past the square [-1, 1]^2 grown by m: up to the corner
+    (-1 - m, 1 + m), along the top, down from (1 + m, 1 + m)."""
+    m = margin
+    want = 2 * np.hypot(2 - m, 1 + m) + 2 + 2 * m
+    got = shortest_paths(box_world(), np.array([[-3.0, 0]]), np.array([[3.0, 0]]), margin=m)
+    assert got[0] == pytest.approx(want, rel=1e-9)
+
+
+def test_clear_line_is_the_straight_distance():
+    got = shortest_paths(box_world(), np.array([[-3.0, 2.0]]), np.array([[3.0, 3.0]]))
+    assert got[0] == pytest.approx(np.hypot(6, 1))
+
+
+def test_detour_round_a_circle_within_half_a_percent():
+    """Tangent lines and the arc between them: 2 sqrt(d^2 - R^2) + R (pi - 2 acos(R / d)) for
+    end points at distance d on either side of a circle of radius R (grown by the margin)."""
+    R, d, m = 1.0, 4.0, 0.05
+    world = World([Circles(np.zeros((1, 2)), np.array([R]))], dim=2)
+    got = shortest_paths(world, np.array([[-d, 0.0]]), np.array([[d, 0.0]]), margin=m)[0]
+    r = R + m
+    exact = 2 * np.sqrt(d * d - r * r) + r * (np.pi - 2 * np.arccos(r / d))
+    assert exact <= got <= exact * 1.005
+
+
+def test_u_shaped_polygon_is_walked_round_not_through():
+    """A U open to the left; from inside it to a point behind its back wall the path leaves
+    through the opening and goes round an arm: far longer than the straight line."""
+    u = Polygon(np.array([[0, 0], [4, 0], [4, 4], [0, 4], [0, 3], [3, 3], [3, 1], [0, 1.0]]))
+    world = World([u], dim=2)
+    start, end = np.array([[2.0, 2.0]]), np.array([[6.0, 2.0]])
+    got = shortest_paths(world, start, end, margin=1e-9)[0]
+    # (2, 2) -> (0, 1) -> (0, 0) -> (4, 0) -> (6, 2)
+    want = np.hypot(2, 1) + 1 + 4 + np.hypot(2, 2)
+    assert got == pytest.approx(want, rel=1e-6)
+
+
+def test_end_point_near_a_wall_still_gets_a_path():
+    """An end point closer to a wall than the margin: the margin shrinks, the path exists."""
+    got = shortest_paths(box_world(), np.array([[-1.01, 0.0]]), np.array([[3.0, 0.0]]), 0.05)
+    assert np.isfinite(got[0]) and got[0] > 4.0
+
+
+def test_path_ratio_of_a_run_and_its_3d_reason():
+    r = simulate(make())
+    ratios, note = path_ratios(r)
+    assert note is None and len(ratios) == 5
+    assert all(1.0 <= x < 1.2 for x in ratios)  # 4.1: one small circle, a short detour
+    f = r.scenario.formation_model
+    shortest = shortest_paths(r.scenario.world, r.scenario.start, f.goal - f.offsets)
+    np.testing.assert_allclose(ratios, r.path_length / shortest)
+    assert r.summary()["path_ratio"] == ratios
+
+
+def test_no_path_ratio_in_3d_or_without_reaching_the_goal():
+    from swarmfield.reproduce import scenario_path
+    from swarmfield.scenario import load_scenario
+
+    r3 = simulate(load_scenario(scenario_path("example-3d.yaml")))
+    assert r3.reached and path_ratios(r3) == (None, path_ratios(r3)[1])
+    assert "3D" in r3.summary()["path_ratio_note"]
+    short = simulate(make(sim={"dt": 1e-4, "t_max": 0.05, "tol": 0.01}))
+    assert not short.reached and short.summary()["path_ratio"] is None
+    assert "not reached" in short.summary()["path_ratio_note"]

@@ -2,7 +2,8 @@
 
 Prints
 
-1. the wall time of ``swarmfield reproduce table2`` (all nine Table 2 runs, in process);
+1. the wall time of ``swarmfield reproduce table2`` (the nine Table 2 cases at the paper's
+   time step and again at a tenth of it, in process);
 2. step throughput, UAV-steps per second, for n in {5, 100, 1000} UAVs and m in {1, 100, 1000}
    circular obstacles, on seeded random worlds (obstacles scattered among the UAVs, so the
    repulsion has work to do), planner ``aapf``, 50 steps per run.
@@ -69,7 +70,7 @@ def main() -> None:
     args = parser.parse_args()
 
     t = median_time(lambda: run_experiment("table2"), args.repeats)
-    print(f"reproduce table2 (9 runs): median {t:.2f} s over {args.repeats}")
+    print(f"reproduce table2 (9 cases at dt and dt/10): median {t:.2f} s over {args.repeats}")
 
     print(f"\n{'n':>6} {'m':>6} {'median s/step':>14} {'UAV-steps/s':>14}")
     sizes = (5, 100) if args.quick else (5, 100, 1000)

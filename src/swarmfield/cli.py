@@ -30,7 +30,7 @@ from rich.text import Text
 
 from swarmfield.errors import SwarmfieldError
 from swarmfield.planners import PLANNERS
-from swarmfield.reproduce import EXPERIMENTS, Comparison, error_stats, run_experiment
+from swarmfield.reproduce import EXPERIMENTS, Comparison, error_summary, run_experiment
 from swarmfield.result import Result
 from swarmfield.scenario import load_scenario
 from swarmfield.simulate import simulate
@@ -324,23 +324,6 @@ def _comparison_table(title: str, rows: list[Comparison]) -> Table:
     return table
 
 
-def _error_lines(rows: list[Comparison]) -> list[str]:
-    """The t_end error against the paper as rms and max, at the case's dt and at dt/10."""
-    lines = []
-    for name, errors in (
-        ("", [r.error for r in rows]),
-        (" at dt/10", [r.converged_error for r in rows if r.converged is not None]),
-    ):
-        stats = error_stats(errors) if errors else None
-        if stats is not None:
-            counted = sum(e is not None for e in errors)
-            lines.append(
-                f"t_end error against the paper{name}: rms {100 * stats[0]:.1f} %, "
-                f"max {100 * stats[1]:.1f} % (over the {counted} runs that reached the goal)"
-            )
-    return lines
-
-
 @app.command()
 def reproduce(
     experiment: Annotated[str, typer.Argument(help=f"One of: {', '.join(EXPERIMENTS)}.")],
@@ -385,7 +368,7 @@ def reproduce(
         report = write_report(experiment, rows, out, extra)
     if not quiet:
         console.print(_comparison_table(f"{experiment}: ours vs the paper", rows))
-        for line in _error_lines(rows):
+        for line in error_summary(rows):
             console.print(line)
         unexpected = [r.label for r in rows if not r.as_expected]
         if unexpected:

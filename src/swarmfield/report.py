@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from swarmfield.reproduce import Comparison
+from swarmfield.reproduce import Comparison, error_summary
 from swarmfield.result import Result, write_all
 
 
@@ -53,6 +53,8 @@ def write_report(experiment: str, rows: list[Comparison], out: Path, extra: list
         "paper V_1 | leader path | leader path ratio | escapes | collisions |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         *(_row(r) for r in rows),
+        "",
+        *(f"{line}." for line in error_summary(rows)),
         "",
     ]
     for path in extra:

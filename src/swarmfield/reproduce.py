@@ -122,6 +122,25 @@ def error_stats(errors: list[float | None]) -> tuple[float, float] | None:
     return math.sqrt(sum(e * e for e in values) / len(values)), max(abs(e) for e in values)
 
 
+def error_summary(rows: list[Comparison]) -> list[str]:
+    """The ``t_end`` error against the paper as rms and max, at each case's time step and (for
+    the rows that have one) at a tenth of it; one sentence each."""
+    lines = []
+    for name, errors in (
+        ("", [r.error for r in rows]),
+        (" at dt/10", [r.converged_error for r in rows if r.converged is not None]),
+    ):
+        stats = error_stats(errors) if errors else None
+        if stats is not None:
+            counted = sum(e is not None for e in errors)
+            lines.append(
+                f"t_end error against the paper{name}: rms {100 * stats[0]:.1f} %, "
+                f"max {100 * stats[1]:.1f} % (over the {counted} run{'s' * (counted != 1)} that "
+                "reached the goal)"
+            )
+    return lines
+
+
 def table2_cases() -> Iterator[Case]:
     """The nine configurations of Table 2."""
     for group in (1, 2, 3):

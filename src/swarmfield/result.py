@@ -78,6 +78,7 @@ class Result:
     diverged_step: int | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
     wall_time_s: float = 0.0
+    _summary: dict[str, Any] | None = field(default=None, init=False, repr=False, compare=False)
 
     ARRAYS = ("t", "X", "u", "force", "goals", "in_zone", "path_length")
 
@@ -87,10 +88,13 @@ class Result:
         return self.status is Status.GOAL_REACHED
 
     def summary(self) -> dict[str, Any]:
-        """The ``summary.json`` contents (see :func:`swarmfield.metrics.summary`)."""
+        """The ``summary.json`` contents (see :func:`swarmfield.metrics.summary`), computed
+        once per result (the shortest paths behind ``path_ratio`` are not free)."""
         from swarmfield.metrics import summary
 
-        return summary(self)
+        if self._summary is None:
+            self._summary = summary(self)
+        return self._summary
 
     def save(self, out_dir: str | Path) -> Path:
         """Write ``result.npz``, ``summary.json`` and ``scenario.yaml`` into ``out_dir``."""

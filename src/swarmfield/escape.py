@@ -187,7 +187,6 @@ class Escape:
         self.flown = np.zeros(n)
         self.last = sc.start.copy()
         self.event = np.full(n, -1)
-        self.steps = 0
         self.lookahead_every = max(1, round(settings.window / self.dt))
 
     def suspended(self, X: np.ndarray) -> np.ndarray | None:
@@ -381,14 +380,8 @@ class Escape:
         for k in range(1, int(np.ceil(s.max_length / s.step)) + 1):
             phi[live] = np.minimum(phi[live] + theta[live], phi_cap[live])
             p = phi[live, None]
-            heading = np.cos(p) * a[live] + np.sin(p) * b[live]
             here = X[live]
-            clear = self._path_clear(here, here + s.step * heading)
-            if s.slide and not clear.all():
-                blocked = np.flatnonzero(~clear)
-                heading[blocked] = self._slide(here[blocked], heading[blocked])
-                ahead = here[blocked] + s.step * heading[blocked]
-                clear[blocked] = self._path_clear(here[blocked], ahead)
+            heading, clear = self._steer(here, np.cos(p) * a[live] + np.sin(p) * b[live])
             X[live[clear]] = here[clear] + s.step * heading[clear]
             live = live[clear]
             done = self._escaped(X[live], trap[live], a[live], goals[live])
@@ -397,6 +390,18 @@ class Escape:
             if live.size == 0:
                 break
         return length
+
+    def _steer(self, X: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Headings whose step ahead is blocked turned along the wall (with ``slide``), and
+        whether the step ``step`` ahead along each resulting heading is clear."""
+        s = self.s
+        clear = self._path_clear(X, X + s.step * heading)
+        if s.slide and not clear.all():
+            blocked = np.flatnonzero(~clear)
+            heading = heading.copy()
+            heading[blocked] = self._slide(X[blocked], heading[blocked])
+            clear[blocked] = self._path_clear(X[blocked], X[blocked] + s.step * heading[blocked])
+        return heading, clear
 
     def _slide(self, X: np.ndarray, heading: np.ndarray) -> np.ndarray:
         """Headings with the part into the nearest obstacle's surface removed, renormalised."""
@@ -412,15 +417,9 @@ class Escape:
         ``step`` ahead is taken or refused, and the temperature cools."""
         s = self.s
         heading, theta = self._candidates(X, idx)
-        ahead = X[idx] + s.step * heading
-        clear = self._path_clear(X[idx], ahead)
-        if s.slide and not clear.all():
-            blocked = np.flatnonzero(~clear)
-            heading[blocked] = self._slide(X[idx[blocked]], heading[blocked])
-            ahead[blocked] = X[idx[blocked]] + s.step * heading[blocked]
-            clear[blocked] = self._path_clear(X[idx[blocked]], ahead[blocked])
+        heading, clear = self._steer(X[idx], heading)
         trial = X.copy()
-        trial[idx] = ahead
+        trial[idx] = X[idx] + s.step * heading
         energy = self.planner.potential
         part = s.energy if self.deflected else "total"  # plain SA anneals on U itself
         gain = energy(trial, part)[idx] - energy(X, part)[idx]
@@ -437,11 +436,7 @@ class Escape:
     def _fly(self, X: np.ndarray, idx: np.ndarray, repulsion: np.ndarray) -> np.ndarray:
         """Velocities of the escaping UAVs: the controller applied to ``F_e`` (eq. 23), plus
         the local repulsion with ``with_repulsion``; a heading into a wall slides along it."""
-        heading = self.heading[idx]
-        if self.s.slide:
-            near = ~self._path_clear(X[idx], X[idx] + self.s.step * heading)
-            heading = heading.copy()
-            heading[near] = self._slide(X[idx[near]], heading[near])
+        heading, _ = self._steer(X[idx], self.heading[idx])
         force = self.magnitude[idx, None] * heading
         if self.s.with_repulsion:
             force = force + repulsion[idx]
@@ -464,16 +459,15 @@ class Escape:
     def update(self, t: float, X: np.ndarray, field: Field, u: np.ndarray) -> np.ndarray:
         """Velocities with the escaping UAVs' rows replaced by their escape flight."""
         s = self.s
-        moved = self.detector.push(X)
+        with np.errstate(invalid="ignore"):  # nan until the window has filled
+            stalled = self.detector.push(X) < s.stall_distance
         self.flown[self.active] += np.linalg.norm(X - self.last, axis=1)[self.active]
         self.last = X.copy()
         idx = np.flatnonzero(self.active)
         if idx.size:
             escaped = self._escaped(X[idx], self.trap[idx], self.a[idx], field.goals[idx])
-            with np.errstate(invalid="ignore"):
-                stuck = moved[idx] < s.stall_distance  # held against a wall for a window
             gave_up = ~escaped & (
-                stuck
+                stalled[idx]  # held against a wall for a window
                 | (self.temperature[idx] < s.t_min)
                 | (self.iterations[idx] >= s.max_iterations)
                 | (self.flown[idx] >= s.max_length)
@@ -483,8 +477,6 @@ class Escape:
             if gave_up.any():
                 self._finish(t, idx[gave_up], "failed")
         rho_g = np.linalg.norm(X - field.goals, axis=1)
-        with np.errstate(invalid="ignore"):
-            stalled = moved < s.stall_distance
         free = ~self.active & (self.attempts < s.max_attempts)
         trapped = stalled & field.in_zone & (rho_g > s.goal_margin) & free
         if self.deflected:  # the rule needs theta_c > pi / c (section 3.3)
@@ -492,8 +484,7 @@ class Escape:
         new = np.flatnonzero(trapped)
         if new.size:
             self._start(t, X, new, field.attraction[new], field.repulsion[new], field.goals[new])
-        self.steps += 1
-        if s.detection == "lookahead" and self.steps % self.lookahead_every == 0:
+        if s.detection == "lookahead" and self.detector.count % self.lookahead_every == 0:
             # The leader only: a follower's target moves with the leader, so a trap
             # predicted for it comes and goes (docs/escape.md).
             probe = np.flatnonzero(free & ~trapped & field.in_zone & (rho_g > s.goal_margin))

@@ -130,7 +130,7 @@ def error_summary(rows: list[Comparison]) -> list[str]:
         ("", [r.error for r in rows]),
         (" at dt/10", [r.converged_error for r in rows if r.converged is not None]),
     ):
-        stats = error_stats(errors) if errors else None
+        stats = error_stats(errors)
         if stats is not None:
             counted = sum(e is not None for e in errors)
             lines.append(

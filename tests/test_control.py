@@ -67,7 +67,7 @@ def run_single(e0: float, k: float, phi: str, dt: float, tol: float = 1e-3):
     data = single_uav(
         [0.0, 0.0], [e0, 0.0], k_att0=k, k_rep=0.0, controller={"s": "sign", "phi": phi}
     )
-    data["sim"].update(dt=dt, tol=tol, t_max=50.0)
+    data["sim"].update(dt=dt, tol=tol, t_max=5.0)
     return simulate(scenario_from_dict(data))
 
 

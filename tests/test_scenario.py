@@ -152,7 +152,7 @@ def test_yaml_tags_are_not_executed(tmp_path):
         ("=3", "expected key.path=value"),
         ("uavs.start.9=[1, 2]", "uavs.start.9 is not an index of the list"),
         ("sim.dt.x=1", "sim.dt is a value, not a section"),
-        ("sim.dt=[1, 2", "cannot parse value"),
+        ("sim.dt=[1, 2", "--set sim.dt: line 1: expected ',' or ']'"),
     ],
 )
 def test_bad_overrides(override, expected):

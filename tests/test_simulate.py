@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import PAPER_41, make, single_uav
+from swarmfield.errors import OutputError
 from swarmfield.result import Result, Status
 from swarmfield.scenario import apply_overrides, scenario_from_dict
 from swarmfield.simulate import simulate
@@ -105,6 +106,7 @@ def test_save_and_load_round_trip(tmp_path):
     r = simulate(make(sim={"dt": 1e-4, "t_max": 0.02}))
     r.save(tmp_path / "run")
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [
+        ".swarmfield",
         "result.npz",
         "scenario.yaml",
         "summary.json",
@@ -143,9 +145,9 @@ def test_a_failed_write_leaves_nothing_behind(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(np, "savez_compressed", broken)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(OutputError, match="run: cannot write \\(disk full\\)"):
         r.save(tmp_path / "run")
-    assert list((tmp_path / "run").iterdir()) == []
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_planner_can_be_switched_and_apf_stalls_behind_the_obstacle():

@@ -1,17 +1,24 @@
 """The ``swarmfield`` command: load -> simulate -> save, and the paper's experiments.
 
 Exit codes: 0 the goal was reached (for ``reproduce``: every run of the paper's method reached
-it; baselines trapped by design do not count against it), 1 a run ended otherwise, 2 bad input
-(one line on stderr naming the field and the problem).
+it; baselines trapped by design do not count against it), 1 a run ended otherwise, 2 a user
+mistake (one line on stderr naming the field, file or option and the problem, found before any
+simulation starts where it can be), 3 an internal error (one line; ``--debug`` or
+``SWARMFIELD_DEBUG=1`` shows the traceback), 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import os
 import shutil
+from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, TypeVar
 
+import click
 import typer
 from rich.console import Console
 from rich.markup import escape
@@ -28,7 +35,8 @@ from rich.progress import (
 from rich.table import Table
 from rich.text import Text
 
-from swarmfield.errors import SwarmfieldError
+from swarmfield.errors import OptionError, SwarmfieldError
+from swarmfield.outdir import check_file, check_target, staged
 from swarmfield.planners import PLANNERS
 from swarmfield.reproduce import EXPERIMENTS, Comparison, error_summary, run_experiment
 from swarmfield.result import Result
@@ -38,8 +46,64 @@ from swarmfield.simulate import simulate
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
+    pretty_exceptions_show_locals=False,
     help="Multi-UAV formation flight with artificial potential fields (DSA-AAPF).",
 )
+#: Environment variable that, set to 1, lets an internal error's traceback through.
+DEBUG_ENV = "SWARMFIELD_DEBUG"
+_state = {"debug": False}
+Command = TypeVar("Command", bound=Callable[..., Any])
+
+
+@app.callback()
+def _options(
+    debug: Annotated[
+        bool, typer.Option("--debug", help=f"Show internal errors' tracebacks ({DEBUG_ENV}=1).")
+    ] = False,
+) -> None:
+    """Multi-UAV formation flight with artificial potential fields (DSA-AAPF)."""
+    _state["debug"] = debug or os.environ.get(DEBUG_ENV, "") == "1"
+
+
+def _guarded(command: Command) -> Command:
+    """The one error path of every command: a :class:`SwarmfieldError` is one line and exit 2,
+    Ctrl-C one line and exit 130, anything else one line saying it is a bug and exit 3."""
+
+    @functools.wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return command(*args, **kwargs)
+        except (typer.Exit, typer.Abort, click.exceptions.ClickException):
+            raise
+        except SwarmfieldError as err:
+            typer.echo(f"error: {err}", err=True)
+            raise typer.Exit(2) from None
+        except KeyboardInterrupt:
+            typer.echo("interrupted: nothing was written", err=True)
+            raise typer.Exit(130) from None
+        except Exception as err:
+            if _state["debug"]:
+                raise
+            text = " ".join(str(err).split())[:200]
+            typer.echo(
+                f"internal error (a bug in swarmfield): {type(err).__name__}: {text}; rerun with "
+                f"--debug (or {DEBUG_ENV}=1) for the traceback and report it",
+                err=True,
+            )
+            raise typer.Exit(3) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _command(*names: str, group: typer.Typer = app) -> Callable[[Command], Command]:
+    """Register a guarded command."""
+
+    def register(command: Command) -> Command:
+        return group.command(*names)(_guarded(command))
+
+    return register
+
+
 #: Tables are wider than 80 columns; keep them whole (180 columns) when the output is a pipe.
 console = Console(highlight=False, width=max(180, shutil.get_terminal_size().columns))
 
@@ -53,6 +117,9 @@ SetOpt = Annotated[
     ),
 ]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print only errors.")]
+ForceOpt = Annotated[
+    bool, typer.Option("--force", "-f", help="Replace an earlier result at --out (wholly).")
+]
 
 
 class Format(str, Enum):
@@ -84,11 +151,6 @@ def _progress(label: str, quiet: bool, runs: bool = True) -> Progress:
         console=console,
         disable=quiet or not console.is_terminal,
     )
-
-
-def _fail(err: SwarmfieldError) -> typer.Exit:
-    typer.echo(f"error: {err}", err=True)
-    return typer.Exit(2)
 
 
 def _vec(values: list[float], digits: int = 5) -> str:
@@ -129,7 +191,7 @@ def _print_summary(result: Result) -> None:
     )
 
 
-@app.command()
+@_command()
 def run(
     scenario: ScenarioArg,
     out: Annotated[
@@ -143,6 +205,7 @@ def run(
         bool, typer.Option("--plot", help="Also write the run's figures to --out.")
     ] = False,
     fmt: FormatOpt = Format.png,
+    force: ForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Simulate one scenario and print a summary."""
@@ -150,23 +213,22 @@ def run(
     if planner is not None:
         sets.append(f"planner.name={planner}")
     if plot and out is None:
-        typer.echo("error: --plot: give --out DIR for the figures", err=True)
-        raise typer.Exit(2)
-    try:
-        sc = load_scenario(scenario, sets)
-    except SwarmfieldError as err:
-        raise _fail(err) from None
+        raise OptionError("--plot: give --out DIR for the figures")
+    sc = load_scenario(scenario, sets)
+    if out is not None:
+        check_target(out, force)
     with _progress(f"{sc.name} (simulated s)", quiet, runs=False) as bar:
         task = bar.add_task("sim", total=sc.sim.t_max)
         result = simulate(sc, progress=lambda t: bar.update(task, completed=t))
     written = []
     if out is not None:
-        result.save(out)
-        written = ["summary.json", "result.npz", "scenario.yaml"]
-        if plot:
-            from swarmfield.plot import save_run_figures
+        with staged(out, force, {"kind": "run"}) as stage:
+            result.write(stage)
+            written = ["summary.json", "result.npz", "scenario.yaml"]
+            if plot:
+                from swarmfield.plot import save_run_figures
 
-            written += [p.name for p in save_run_figures(result, out, fmt.value)]
+                written += [p.name for p in save_run_figures(result, stage, fmt.value)]
     if not quiet:
         _print_summary(result)
         if out is not None:
@@ -174,7 +236,7 @@ def run(
     raise typer.Exit(0 if result.reached else 1)
 
 
-@app.command("plot")
+@_command("plot")
 def plot_run(
     run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
     fmt: FormatOpt = Format.png,
@@ -183,13 +245,13 @@ def plot_run(
     """Draw a saved run's trajectory, deviation and speed figures into its folder."""
     from swarmfield.plot import save_run_figures
 
-    result = _load_run(run_dir)
+    result = Result.load(run_dir)
     paths = save_run_figures(result, run_dir, fmt.value)
     if not quiet:
         console.print(f"wrote {escape(str(run_dir))}/ ({', '.join(p.name for p in paths)})")
 
 
-@app.command()
+@_command()
 def field(
     scenario: ScenarioArg,
     out: Annotated[Path, typer.Option("--out", "-o", help="Image file.")] = Path("field.png"),
@@ -198,26 +260,20 @@ def field(
     quiet: QuietOpt = False,
 ) -> None:
     """Map the leader's potential, its force and the field's local minima (2D scenarios)."""
-    try:
-        sc = load_scenario(scenario, list(overrides or []))
-    except SwarmfieldError as err:
-        raise _fail(err) from None
+    check_file(out, "--out", (".png", ".svg", ".pdf"))
+    sc = load_scenario(scenario, list(overrides or []))
     if sc.dim != 2:
-        typer.echo(f"error: {scenario}: field maps are 2D; this scenario is {sc.dim}D", err=True)
-        raise typer.Exit(2)
-    import matplotlib.pyplot as plt
-
-    from swarmfield.plot import field_map
+        raise OptionError(f"{scenario}: field maps are 2D; this scenario is {sc.dim}D")
+    from swarmfield.plot import field_map, save_figure
 
     fig, handles = field_map(sc, resolution=resolution)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out, dpi=110)
     if not quiet:
         minima = ", ".join(_vec(m.tolist()) for m in handles["minima"]) or "none"
         console.print(f"wrote {escape(str(out))} (local minima: {minima})")
 
 
-@app.command()
+@_command()
 def animate(
     run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="run.gif or run.mp4")] = Path("run.gif"),
@@ -231,46 +287,24 @@ def animate(
     """Replay a saved run as an animation."""
     from swarmfield.plot import animate as make_animation
 
-    if out.suffix.lower() not in (".gif", ".mp4"):
-        typer.echo(f"error: --out: {out.name}: expected a .gif or .mp4 file", err=True)
-        raise typer.Exit(2)
-    result = _load_run(run_dir)
-    try:
-        frames = make_animation(result, out, fps=fps, speed=speed, trail=trail)
-    except ValueError as err:
-        typer.echo(f"error: {err}", err=True)
-        raise typer.Exit(2) from None
+    check_file(out, "--out", (".gif", ".mp4"))
+    result = Result.load(run_dir)
+    frames = make_animation(result, out, fps=fps, speed=speed, trail=trail)
     if not quiet:
         console.print(f"wrote {escape(str(out))} ({frames} frames at {fps} fps)")
 
 
-def _load_run(run_dir: Path) -> Result:
-    missing = [
-        n for n in ("summary.json", "result.npz", "scenario.yaml") if not (run_dir / n).is_file()
-    ]
-    if missing:
-        typer.echo(f"error: {run_dir}: not a run folder (missing {', '.join(missing)})", err=True)
-        raise typer.Exit(2)
-    try:
-        return Result.load(run_dir)
-    except SwarmfieldError as err:
-        raise _fail(err) from None
-
-
-@app.command()
+@_command()
 def validate(scenario: ScenarioArg, overrides: SetOpt = None) -> None:
     """Check a scenario file without running it."""
-    try:
-        sc = load_scenario(scenario, list(overrides or []))
-    except SwarmfieldError as err:
-        raise _fail(err) from None
+    sc = load_scenario(scenario, list(overrides or []))
     console.print(
         f"{escape(str(scenario))}: ok ({sc.n} UAVs, {sc.dim}D, {sc.world.n_obstacles} obstacles, "
         f"planner {sc.planner.name})"
     )
 
 
-@app.command()
+@_command()
 def planners() -> None:
     """List the planners and the parameters each uses."""
     for name, cls in PLANNERS.items():
@@ -324,48 +358,51 @@ def _comparison_table(title: str, rows: list[Comparison]) -> Table:
     return table
 
 
-@app.command()
+@_command()
 def reproduce(
     experiment: Annotated[str, typer.Argument(help=f"One of: {', '.join(EXPERIMENTS)}.")],
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="Save every run and comparison.json here.")
     ] = None,
+    force: ForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Re-run one of the paper's experiments and compare with its published figures."""
     if experiment not in EXPERIMENTS:
-        typer.echo(
-            f"error: experiment: unknown {experiment!r}, expected one of {list(EXPERIMENTS)}",
-            err=True,
+        raise OptionError(
+            f"experiment: unknown {experiment!r}, expected one of {list(EXPERIMENTS)}"
         )
-        raise typer.Exit(2)
+    if out is not None:
+        check_target(out, force)
     results: dict[str, Result] = {}
-    with _progress(f"reproduce {experiment}", quiet) as progress:
+    folder_context = (
+        contextlib.nullcontext(None)
+        if out is None
+        else staged(out, force, {"kind": "reproduce", "experiment": experiment})
+    )
+    with folder_context as folder, _progress(f"reproduce {experiment}", quiet) as progress:
         task = progress.add_task("runs", total=len(list(EXPERIMENTS[experiment]())))
 
         def done(row: Comparison, result: Result) -> None:
-            if out is not None:
+            if folder is not None:
                 from swarmfield.report import write_figures
 
-                write_figures(result, out / row.label)
+                write_figures(result, folder / row.label)
                 results[row.label] = result
             progress.advance(task)
 
-        try:
-            rows = run_experiment(experiment, out, on_run=done)
-        except SwarmfieldError as err:
-            raise _fail(err) from None
-    if out is not None:
-        from swarmfield.report import side_by_side, write_report
+        rows = run_experiment(experiment, folder, on_run=done)
+        if folder is not None:
+            from swarmfield.report import side_by_side, write_report
 
-        extra = []
-        if experiment == "escape":
-            from swarmfield.paper import ESCAPE
+            extra = []
+            if experiment == "escape":
+                from swarmfield.paper import ESCAPE
 
-            for trap in ESCAPE:
-                pair = {k: results[k] for k in (f"{trap}-apf", f"{trap}-dsa-aapf")}
-                extra.append(side_by_side(pair, out / f"{trap}-apf-vs-dsa-aapf.png"))
-        report = write_report(experiment, rows, out, extra)
+                for trap in ESCAPE:
+                    pair = {k: results[k] for k in (f"{trap}-apf", f"{trap}-dsa-aapf")}
+                    extra.append(side_by_side(pair, folder / f"{trap}-apf-vs-dsa-aapf.png"))
+            report = write_report(experiment, rows, folder, extra)
     if not quiet:
         console.print(_comparison_table(f"{experiment}: ours vs the paper", rows))
         for line in error_summary(rows):
@@ -382,51 +419,73 @@ def reproduce(
 
 
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks on generated worlds.")
+#: The benchmark's table of runs inside its --out folder.
+RUNS = "runs.parquet"
 app.add_typer(bench_app, name="bench")
 
 
-@bench_app.command("traps")
+@_command("traps", group=bench_app)
 def bench_traps(
     planners: Annotated[
         str, typer.Option("--planners", help="Comma-separated planner names.")
     ] = "apf,sa-apf,dsa-aapf",
     count: Annotated[int, typer.Option("--n", min=1, help="How many trap worlds.")] = 200,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the world generator.")] = 0,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the world generator.")] = 0,
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Write runs.parquet (one row per run) here.")
+        Path | None,
+        typer.Option("--out", "-o", help="Folder for runs.parquet (one row per run)."),
     ] = None,
     uavs: Annotated[int, typer.Option("--uavs", min=1, max=5, help="UAVs per formation.")] = 5,
     jobs: Annotated[
         int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
     ] = None,
     overrides: SetOpt = None,
+    force: ForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
-    """Run planners on seeded U-shaped trap worlds and tabulate how often each gets out."""
-    from swarmfield.traps import bench_table, check_overrides, run_bench, write_runs
+    """Run planners on seeded U-shaped trap worlds and tabulate how often each gets out.
+
+    Ctrl-C stops the batch within a second and keeps every finished run (in --out).
+    """
+    from swarmfield.traps import RunsWriter, bench_table, check_overrides, run_bench
 
     names = [p.strip() for p in planners.split(",") if p.strip()]
     unknown = [p for p in names if p not in PLANNERS]
     if unknown or not names:
-        typer.echo(
-            f"error: --planners: unknown {unknown or 'empty list'}, expected names from "
-            f"{list(PLANNERS)}",
-            err=True,
+        raise OptionError(
+            f"--planners: unknown {unknown or 'empty list'}, expected names from {list(PLANNERS)}"
         )
-        raise typer.Exit(2)
     sets = list(overrides or [])
-    try:
-        check_overrides(sets, uavs)
-    except SwarmfieldError as err:
-        raise _fail(err) from None
-    rows = []
+    check_overrides(sets, uavs)
+    if out is not None:
+        check_target(out, force)
+    rows: list[dict[str, Any]] = []
     total = count * len(names)
-    with _progress("trap runs", quiet) as progress:
-        task = progress.add_task("runs", total=total)
-        for row in run_bench(names, count, seed, n_uavs=uavs, jobs=jobs, sets=sets):
-            rows.append(row)
-            progress.advance(task)
-    table = Table(title=f"{count} trap worlds, seed {seed}, {uavs} UAVs (median / p90)")
+    marker = {"kind": "bench", "planners": names, "worlds": count, "seed": seed}
+    interrupted = False
+    folder_context = contextlib.nullcontext(None) if out is None else staged(out, force, marker)
+    with folder_context as folder:
+        writer = contextlib.nullcontext(None) if folder is None else RunsWriter(folder / RUNS)
+        batch = run_bench(names, count, seed, n_uavs=uavs, jobs=jobs, sets=sets)
+        with (
+            writer as runs_file,
+            _progress("trap runs", quiet) as progress,
+            contextlib.closing(batch),
+        ):
+            task = progress.add_task("runs", total=total)
+            try:
+                for row in batch:
+                    rows.append(row)
+                    if runs_file is not None:
+                        runs_file.add(row)
+                    progress.advance(task)
+            except KeyboardInterrupt:
+                if not rows:
+                    raise
+                interrupted = True
+        marker.update(complete=not interrupted, runs=len(rows))
+    done = f"interrupted: {len(rows)} of {total} runs, " if interrupted else ""
+    table = Table(title=f"{done}{count} trap worlds, seed {seed}, {uavs} UAVs (median / p90)")
     for col in (
         "planner",
         "reached",
@@ -461,15 +520,17 @@ def bench_traps(
                     f"{name} did not reach the goal in worlds {shown} "
                     f"(swarmfield bench world {seed} INDEX writes one as a scenario)"
                 )
-    if out is not None:
-        path = write_runs(rows, out)
-        if not quiet:
-            console.print(f"wrote {escape(str(path))} ({len(rows)} rows)")
+    if out is not None and (interrupted or not quiet):
+        console.print(f"wrote {escape(str(out / RUNS))} ({len(rows)} rows)")
+    if interrupted:
+        kept = "kept in --out" if out is not None else "not saved (no --out)"
+        typer.echo(f"interrupted after {len(rows)} of {total} runs; finished rows {kept}", err=True)
+        raise typer.Exit(130)
 
 
-@bench_app.command("world")
+@_command("world", group=bench_app)
 def bench_world(
-    seed: Annotated[int, typer.Argument(help="Generator seed.")],
+    seed: Annotated[int, typer.Argument(min=0, help="Generator seed.")],
     index: Annotated[int, typer.Argument(min=0, help="World number.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Scenario file to write.")] = Path(
         "trap.yaml"
@@ -477,12 +538,13 @@ def bench_world(
     uavs: Annotated[int, typer.Option("--uavs", min=1, max=5, help="UAVs per formation.")] = 5,
 ) -> None:
     """Write generated trap world INDEX of SEED as a scenario file."""
-    import yaml
-
+    from swarmfield.outdir import write_file
     from swarmfield.traps import trap_world
+    from swarmfield.yamlio import dump_yaml
 
+    check_file(out, "--out", (".yaml", ".yml"))
     spec, data = trap_world(seed, index, uavs)
-    out.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    write_file(out, dump_yaml(data).encode())
     console.print(f"wrote {escape(str(out))} ({spec.construction} U opening {spec.opening})")
 
 

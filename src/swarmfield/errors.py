@@ -1,7 +1,8 @@
 """Exceptions raised by swarmfield.
 
-Every problem with user input is a :class:`ScenarioError` whose message is one line that names
-the offending field, so the command-line tool can print it as it is and exit with status 2.
+Every problem a user can cause is a :class:`SwarmfieldError` whose message is one line that
+names the offending field, file or option, so the command-line tool prints it as it is and
+exits with status 2. Anything else reaching the command line is a bug (status 3).
 """
 
 from __future__ import annotations
@@ -19,3 +20,15 @@ class ScenarioError(SwarmfieldError, ValueError):
     message
         One line: ``"<field.path>: <problem>"``.
     """
+
+
+class OptionError(SwarmfieldError, ValueError):
+    """A command or function argument is out of range or inconsistent with the input."""
+
+
+class RunFolderError(SwarmfieldError):
+    """A run folder given to be read is missing, damaged or inconsistent."""
+
+
+class OutputError(SwarmfieldError):
+    """An output location cannot be written, or holds something that must not be replaced."""

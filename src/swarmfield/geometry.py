@@ -43,6 +43,8 @@ class Shape(Protocol):
        nearest point); a polygon may split into its edges (see :class:`Polygon`).
     6. ``outlines(margin)``: 2D only, each obstacle grown by ``margin`` as a shapely polygon
        that contains the grown shape (for shortest-path estimates, :mod:`swarmfield.paths`).
+    7. ``crossed(start, end)``: ``(p, count)``, whether each straight segment ``start -> end``
+       (``(p, d)`` each) meets each obstacle (closed sets: touching counts), exactly.
     """
 
     dim: int
@@ -57,6 +59,8 @@ class Shape(Protocol):
     def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements: ...
 
     def outlines(self, margin: float) -> list[ShapelyPolygon]: ...
+
+    def crossed(self, start: np.ndarray, end: np.ndarray) -> np.ndarray: ...
 
 
 Elements = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -106,6 +110,17 @@ class Circles:
 
     def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
         return _nearest_elements(self, X, rho, radius)
+
+    def crossed(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """The point of each segment nearest each centre is within the radius."""
+        v = end - start
+        w = self.centers[None] - start[:, None, :]
+        vv = np.einsum("pd,pd->p", v, v)[:, None]
+        along = np.divide(
+            np.einsum("pmd,pd->pm", w, v), vv, out=np.zeros(w.shape[:2]), where=vv > 0
+        )
+        gap = w - np.clip(along, 0.0, 1.0)[..., None] * v[:, None, :]
+        return np.einsum("pmd,pmd->pm", gap, gap) <= self.radii[None] ** 2
 
     def outlines(self, margin: float) -> list[ShapelyPolygon]:
         """Circumscribed regular polygons of the grown circles (they contain the circle)."""
@@ -165,6 +180,21 @@ class Boxes:
 
     def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
         return _nearest_elements(self, X, rho, radius)
+
+    def crossed(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """Slab test: the parameter ranges in which the segment is inside each axis's slab
+        overlap within ``[0, 1]``."""
+        v = (end - start)[:, None, :]
+        lo = self.lows[None] - start[:, None, :]
+        hi = self.highs[None] - start[:, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = lo / v, hi / v
+        still = v == 0  # parallel to the slab: inside it for all t or for none
+        inside = (lo <= 0) & (hi >= 0)
+        t_in = np.where(still, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+        t_out = np.where(still, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+        enter, leave = t_in.max(axis=-1), t_out.min(axis=-1)
+        return (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
 
     def outlines(self, margin: float) -> list[ShapelyPolygon]:
         """The grown rectangles, with mitred (square) corners."""
@@ -260,6 +290,25 @@ class Polygon:
         dist = np.sqrt(d2[i, e])
         normal = sign[i, None] * _unit(gap[i, e], dist)
         return near[i], np.zeros_like(i), sign[i] * dist, normal
+
+    def crossed(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """The segment starts inside, or meets an edge (orientation test; touching and
+        collinear overlap count)."""
+
+        def orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+            return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+                r[..., 0] - p[..., 0]
+            )
+
+        p, q = start[:, None, :], end[:, None, :]
+        a, b = self._a[None], self._b[None]
+        o1, o2 = orient(p, q, a), orient(p, q, b)
+        o3, o4 = orient(a, b, p), orient(a, b, q)
+        boxes = (
+            (np.minimum(p, q) <= np.maximum(a, b)) & (np.minimum(a, b) <= np.maximum(p, q))
+        ).all(axis=-1)
+        meets = (o1 * o2 <= 0) & (o3 * o4 <= 0) & boxes
+        return (meets.any(axis=1) | self._inside(start))[:, None]
 
     def outlines(self, margin: float) -> list[ShapelyPolygon]:
         """The polygon grown with mitred corners (a mitre contains the rounded growth)."""
@@ -371,6 +420,13 @@ class World:
             done[active] += np.maximum(room, least[active])
             active = active[(room > 0) & ~finished]
         return clear
+
+    def crossed(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """``(p,)``: whether each segment ``start -> end`` meets any obstacle (exact)."""
+        hit = np.zeros(start.shape[0], dtype=bool)
+        for shape in self.shapes:
+            hit |= shape.crossed(start, end).any(axis=1)
+        return hit
 
     def nearest(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each UAV's nearest obstacle: its index ``(n,)``, the signed distance ``rho`` ``(n,)``

@@ -21,11 +21,17 @@ _PAIR_CHUNK = 2_000_000
 def min_uav_distance(X: np.ndarray) -> float | None:
     """Smallest distance between two UAVs over the recorded frames ``(T, n, d)``.
 
-    ``None`` for a single UAV.
+    ``None`` for a single UAV. Memory stays bounded: frames are taken in blocks of at most
+    :data:`_PAIR_CHUNK` pairs, and for swarms with more pairs than that each frame's nearest
+    neighbours come from a k-d tree instead of the ``n x n`` distance matrix.
     """
     T, n, _ = X.shape
     if n < 2:
         return None
+    if n * n > _PAIR_CHUNK:
+        from scipy.spatial import cKDTree
+
+        return float(min(cKDTree(frame).query(frame, k=2)[0][:, 1].min() for frame in X))
     iu = np.triu_indices(n, k=1)
     per_chunk = max(1, _PAIR_CHUNK // (n * n))
     best = np.inf
@@ -62,7 +68,7 @@ def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
     slot ``X_g1 - D_i`` (:func:`swarmfield.paths.shortest_paths`); 1 is a perfect path.
 
     Returns the ratios, or ``None`` and the reason: the run did not reach the goal (its paths
-    are not complete), or there is no yardstick (3D).
+    are not complete), or there is no yardstick (3D, or too many corners for the graph).
     """
     sc = result.scenario
     if not result.reached:
@@ -70,7 +76,10 @@ def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
     if sc.dim != 2:
         return None, "3D: no shortest-path estimate yet (the 2D visibility graph does not apply)"
     f = sc.formation_model
-    shortest = shortest_paths(sc.world, sc.start, f.goal - f.offsets)
+    try:
+        shortest = shortest_paths(sc.world, sc.start, f.goal - f.offsets)
+    except ValueError as err:
+        return None, f"no shortest-path estimate: {err}"
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(shortest > 0, result.path_length / shortest, 1.0)
     return [float(r) for r in ratio], None

@@ -20,6 +20,8 @@ from swarmfield.geometry import World
 
 #: How far the obstacles are grown, in scene units; the same as the trap scenarios' guard.
 PATH_MARGIN = 0.05
+#: Most convex corners the visibility graph is built over (its pairs grow as the square).
+MAX_CORNERS = 3_000
 #: Tolerance of the visibility test: a segment may graze a grown outline by this much.
 _GRAZE = 1e-9
 
@@ -69,6 +71,11 @@ def shortest_paths(
     -------
     numpy.ndarray
         ``(p,)`` lengths; ``inf`` where no obstacle-free path exists.
+
+    Raises
+    ------
+    ValueError
+        The world has more than :data:`MAX_CORNERS` convex corners (the graph is quadratic).
     """
     starts, ends = np.asarray(starts, float), np.asarray(ends, float)
     if world.dim != 2:
@@ -83,6 +90,8 @@ def shortest_paths(
     shapely.prepare(core)
     corners = _convex_corners(merged)
     k = corners.shape[0]
+    if k > MAX_CORNERS:
+        raise ValueError(f"{k} obstacle corners, over the {MAX_CORNERS:,} the graph allows")
     i, j = np.triu_indices(k, 1)
     see = _visible(core, corners[i], corners[j])
     i, j = i[see], j[see]

@@ -1,12 +1,13 @@
 """The evidence of ``swarmfield reproduce ... --out DIR``: figures for every run and a
-``report.md`` that embeds them beside the comparison with the paper."""
+``report.md`` that embeds them beside the comparison with the paper, written into the folder
+being staged (:func:`swarmfield.outdir.staged`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from swarmfield.reproduce import Comparison, error_summary
-from swarmfield.result import Result, write_all
+from swarmfield.result import Result
 
 
 def _row(c: Comparison) -> str:
@@ -67,6 +68,5 @@ def write_report(experiment: str, rows: list[Comparison], out: Path, extra: list
             f"![deviation]({r.label}/deviation.png)",
             "",
         ]
-    text = "\n".join(lines).encode()
-    write_all(out, {"report.md": lambda f: f.write(text)})
+    (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
     return out / "report.md"

@@ -8,7 +8,6 @@ at the paper's step.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -17,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmfield import paper
-from swarmfield.result import Result, write_all
+from swarmfield.result import Result, strict_json
 from swarmfield.scenario import Scenario, load_scenario
 from swarmfield.simulate import simulate
 
@@ -192,7 +191,9 @@ def run_experiment(
     Parameters
     ----------
     out
-        If given, each run is saved to ``out/<label>/`` and the rows to ``out/comparison.json``.
+        If given, a folder to write into (the command line gives a staging folder,
+        :func:`swarmfield.outdir.staged`): each run goes to ``out/<label>/`` and the rows to
+        ``out/comparison.json``.
     on_run
         Called after each run, for progress reporting.
     """
@@ -206,12 +207,12 @@ def run_experiment(
             converged = simulate(load_scenario(case.path, [*case.overrides, fine])).summary()
         row = Comparison(case.label, result.summary(), case.paper, case.expected, converged)
         if out is not None:
-            result.save(out / case.label)
+            (out / case.label).mkdir()
+            result.write(out / case.label)
         rows.append(row)
         if on_run is not None:
             on_run(row, result)
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        text = json.dumps([r.as_dict() for r in rows], indent=2).encode()
-        write_all(out, {"comparison.json": lambda f: f.write(text)})
+        text = strict_json([r.as_dict() for r in rows])
+        (out / "comparison.json").write_text(text, encoding="utf-8")
     return rows

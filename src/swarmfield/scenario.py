@@ -1,7 +1,8 @@
 """Scenario files: a validated description of one formation flight.
 
-A scenario is YAML (read with ``yaml.safe_load``) with these sections; every key not listed is
-rejected with a "did you mean" hint, and every problem is reported as one line naming the field.
+A scenario is YAML (read strictly, :mod:`swarmfield.yamlio`) with these sections; every key not
+listed is rejected with a "did you mean" hint, and every problem is reported as one line naming
+the field.
 
 ``name``, ``description``
     Free text.
@@ -40,7 +41,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.validation import explain_validity
@@ -50,6 +50,21 @@ from swarmfield.control import Controller
 from swarmfield.errors import ScenarioError
 from swarmfield.formation import Formation
 from swarmfield.geometry import Boxes, Circles, Polygon, Shape, World
+from swarmfield.yamlio import MAX_DEPTH, check_size, parse_yaml, read_yaml
+
+#: Most UAVs in one scenario.
+MAX_UAVS = 10_000
+#: Most Euler steps in one run (``sim.t_max / sim.dt``).
+MAX_STEPS = 2_000_000
+#: Most UAV-steps in one run (steps times UAVs).
+MAX_UAV_STEPS = 20_000_000
+#: Most values one recorded time series may hold (frames x UAVs x axes; 80 MB of floats), and
+#: the most the escape's stall window may hold.
+MAX_RECORDED_VALUES = 10_000_000
+#: Most UAV-obstacle pairs (a polygon counts once per edge) the fields evaluate each step.
+MAX_PAIRS = 2_000_000
+#: Most steps of ``planner.escape.step`` one look-ahead or one traced escape arc may take.
+MAX_ESCAPE_STEPS = 10_000
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
@@ -65,9 +80,10 @@ PerUAV = Annotated[list[Positive], BeforeValidator(_as_list), Field(min_length=1
 
 
 class _Section(BaseModel):
-    """Base of every scenario section: frozen, finite numbers only, unknown keys rejected."""
+    """Base of every scenario section: frozen, strict types (no booleans or text where numbers
+    belong, no numbers where text belongs), finite numbers only, unknown keys rejected."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
     @model_validator(mode="before")
     @classmethod
@@ -97,7 +113,7 @@ class SimSettings(_Section):
 class UAVs(_Section):
     """The ``uavs`` section."""
 
-    start: Annotated[list[Point], Field(min_length=1)]
+    start: Annotated[list[Point], Field(min_length=1, max_length=MAX_UAVS)]
     gamma: PerUAV = [1.0]
 
 
@@ -195,6 +211,17 @@ class EscapeSpec(_Section):
     escape_test: Literal["sight", "angle"] = "sight"
     suspend_links: Literal["escaping", "blocked", "never"] = "escaping"
 
+    @model_validator(mode="after")
+    def _bounded_arcs(self) -> EscapeSpec:
+        for name in ("lookahead", "max_length"):
+            steps = getattr(self, name) / self.step
+            if steps > MAX_ESCAPE_STEPS:
+                raise ValueError(
+                    f"{name} / step = {steps:.3g} steps, over the limit of "
+                    f"{MAX_ESCAPE_STEPS:,}; raise step or lower {name}"
+                )
+        return self
+
 
 class PlannerSpec(_Section):
     """The ``planner`` section; defaults are the paper's section 4.2 values where it gives them."""
@@ -236,7 +263,7 @@ class Scenario(_Section):
     formation: FormationSpec
     obstacles: list[ObstacleSpec] = []
     planner: PlannerSpec = Field(default_factory=PlannerSpec)
-    seed: int = 0
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
 
     @property
     def n(self) -> int:
@@ -324,13 +351,57 @@ def _format_location(loc: tuple[int | str, ...]) -> str:
     return out
 
 
+def _short_repr(value: Any, width: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
 def _format_validation_error(err: ValidationError) -> str:
     first = err.errors()[0]
     loc = first["loc"]
     msg = first["msg"].removeprefix("Value error, ")
+    if first["type"].endswith(("_type", "_parsing")) and "input" in first:
+        msg += f" (got {_short_repr(first['input'])})"
     where = _format_location(loc) or "scenario"
     more = len(err.errors()) - 1
     return f"{where}: {msg}" + (f" (and {more} more problem{'s' * (more > 1)})" if more else "")
+
+
+def _check_work(sc: Scenario) -> None:
+    """Refuse runs whose step count, recording or stall window exceed the documented caps."""
+    sim, n, d = sc.sim, sc.n, sc.dim
+    if sim.dt > sim.t_max:
+        raise ScenarioError(f"sim.dt: {sim.dt:g} is longer than sim.t_max ({sim.t_max:g})")
+    steps = sim.t_max / sim.dt
+    if steps > MAX_STEPS:
+        raise ScenarioError(
+            f"sim: t_max / dt = {steps:.3g} steps, over the limit of {MAX_STEPS:,}; "
+            "raise sim.dt or lower sim.t_max"
+        )
+    if steps * n > MAX_UAV_STEPS:
+        raise ScenarioError(
+            f"sim: {steps:.3g} steps x {n} UAVs = {steps * n:.3g} UAV-steps, over the limit of "
+            f"{MAX_UAV_STEPS:,}; raise sim.dt or lower sim.t_max"
+        )
+    values = (steps // sim.record_every + 2) * n * d
+    if values > MAX_RECORDED_VALUES:
+        least = int(np.ceil(steps * n * d / MAX_RECORDED_VALUES))
+        raise ScenarioError(
+            f"sim.record_every: {values:.3g} recorded values (frames x UAVs x axes), over the "
+            f"limit of {MAX_RECORDED_VALUES:,}; set it to {least} or more"
+        )
+    elements = sum(len(o.polygon.vertices) if o.polygon is not None else 1 for o in sc.obstacles)
+    if n * elements > MAX_PAIRS:
+        raise ScenarioError(
+            f"obstacles: {n} UAVs x {elements} obstacles (polygon edges counted) = "
+            f"{n * elements:,} pairs per step, over the limit of {MAX_PAIRS:,}"
+        )
+    window = sc.planner.escape.window / sim.dt
+    if window * n * d > MAX_RECORDED_VALUES:
+        raise ScenarioError(
+            f"planner.escape.window: {window:.3g} steps of sim.dt x {n} UAVs x {d} axes is over "
+            f"the limit of {MAX_RECORDED_VALUES:,} values; shorten the window or raise sim.dt"
+        )
 
 
 def _check(sc: Scenario) -> None:
@@ -402,10 +473,36 @@ def _check(sc: Scenario) -> None:
         for v, p in enumerate(shape.vertices):
             if len(p) != 2:
                 raise ScenarioError(f"{where}.vertices[{v}]: needs 2 coordinates, got {len(p)}")
+        _check_corners(np.array(shape.vertices, dtype=float), where)
         poly = ShapelyPolygon(shape.vertices)
         if not poly.is_valid:
             raise ScenarioError(f"{where}: not a simple polygon ({explain_validity(poly)})")
+    _check_work(sc)
     _check_outside_obstacles(sc)
+
+
+def _check_corners(v: np.ndarray, where: str) -> None:
+    """Refuse repeated vertices (a closed ring's last point included) and vertices on the
+    straight line through their neighbours: their zero-length or zero-angle edges have no
+    normal, so the distance and the repulsion would be undefined there."""
+    scale = float(np.ptp(v, axis=0).max()) or 1.0
+    gap = np.linalg.norm(v[:, None] - v[None], axis=-1)
+    same = np.argwhere(np.triu(gap <= 1e-9 * scale, k=1))
+    if same.size:
+        i, j = same[0]
+        raise ScenarioError(
+            f"{where}.vertices[{j}]: repeats vertices[{i}] {v[i].tolist()}; give each corner "
+            "once (the ring closes itself)"
+        )
+    before, after = np.roll(v, 1, axis=0) - v, np.roll(v, -1, axis=0) - v
+    cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
+    flat = np.abs(cross) <= 1e-9 * np.linalg.norm(before, axis=1) * np.linalg.norm(after, axis=1)
+    if flat.any():
+        m = int(np.argmax(flat))
+        raise ScenarioError(
+            f"{where}.vertices[{m}]: {v[m].tolist()} is on the straight line through its "
+            "neighbours; remove it"
+        )
 
 
 def _check_outside_obstacles(sc: Scenario) -> None:
@@ -439,6 +536,7 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     """
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: expected a mapping of sections, got {type(data).__name__}")
+    check_size(data, source)
     try:
         sc = Scenario.model_validate(data)
         _check(sc)
@@ -449,44 +547,28 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     return sc
 
 
-def read_yaml(path: str | Path) -> Any:
-    """Read a YAML file safely; a missing or malformed file is a :class:`ScenarioError`."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot read ({err.strerror})") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark is not None else ""
-        problem = getattr(err, "problem", None) or "invalid YAML"
-        raise ScenarioError(f"{path}:{where}: {problem}") from None
-
-
 def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
     """Apply ``key.path=value`` overrides to raw scenario data (a deep copy is returned).
 
-    Values are parsed as YAML scalars or lists (``yaml.safe_load``), never evaluated. Integer
-    path parts index lists (``uavs.start.0=[1, 2]``). The result is validated like a file.
+    Values are parsed as YAML scalars or lists (:func:`~swarmfield.yamlio.parse_yaml`), never
+    evaluated. Integer path parts (ASCII digits) index lists (``uavs.start.0=[1, 2]``). The
+    result is validated like a file.
     """
     out = copy.deepcopy(data)
     for item in overrides:
         path, sep, text = item.partition("=")
         if not sep or not path.strip():
             raise ScenarioError(f"--set {item!r}: expected key.path=value")
-        try:
-            value = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise ScenarioError(f"--set {path}: cannot parse value {text!r} as YAML") from None
+        value = parse_yaml(text, f"--set {path}")
         node: Any = out
         parts = path.strip().split(".")
+        if len(parts) > MAX_DEPTH:
+            raise ScenarioError(f"--set {path[:40]}...: more than {MAX_DEPTH} parts")
         for depth, part in enumerate(parts):
             last = depth == len(parts) - 1
             where = ".".join(parts[: depth + 1])
             if isinstance(node, list):
-                if not part.isdigit() or int(part) >= len(node):
+                if not (part.isascii() and part.isdigit()) or int(part) >= len(node):
                     raise ScenarioError(f"--set {path}: {where} is not an index of the list")
                 if last:
                     node[int(part)] = value

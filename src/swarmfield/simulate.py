@@ -3,8 +3,10 @@
 Each step the planner is asked for velocities at the current positions; all UAVs move from the
 same state. The run stops at the first of:
 
-* ``collision``: a UAV is inside an obstacle (signed distance <= 0), unless ``sim.collision``
-  is ``record``, in which case entries are counted and the run goes on;
+* ``collision``: a UAV is inside an obstacle (signed distance <= 0), or its last step's
+  segment passed through one (checked exactly, :meth:`~swarmfield.geometry.World.crossed`, for
+  every step long enough to reach an obstacle, so no step tunnels through a thin wall unseen),
+  unless ``sim.collision`` is ``record``, in which case entries are counted and the run goes on;
 * ``goal_reached``: ``max_i ||X_i - X_gi|| < sim.tol``; ``t_end`` is that time;
 * ``diverged``: a velocity or position is not finite, or a UAV is farther than
   :data:`BLOWUP_FACTOR` scene sizes from the scene;
@@ -70,6 +72,21 @@ def guard_steps(
     return dX * scale[:, None]
 
 
+def _tunnelled(world: World, X: np.ndarray, dX: np.ndarray, clearance: np.ndarray) -> np.ndarray:
+    """``(n,)``: UAVs whose step passes through an obstacle but ends outside it (a step that
+    ends inside is seen at the next step). Only steps longer than the UAV's clearance can reach
+    an obstacle, so only those are tested."""
+    out = np.zeros(X.shape[0], dtype=bool)
+    if world.n_obstacles == 0:
+        return out
+    long = np.flatnonzero((clearance > 0) & (np.linalg.norm(dX, axis=1) >= clearance))
+    if long.size:
+        end = X[long] + dX[long]
+        hit = world.crossed(X[long], end) & (world.signed_distance(end).min(axis=1) > 0)
+        out[long[hit]] = True
+    return out
+
+
 def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Result:
     """Run a scenario to its stop.
 
@@ -90,12 +107,22 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     planner = make_planner(scenario, np.random.default_rng(scenario.seed))
     lo, hi = _scene_box(scenario)
     X = scenario.start.copy()
-    n = X.shape[0]
+    n, d = X.shape
     max_steps = round(sim.t_max / sim.dt)
-    frames: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "X", "u", "force", "goals", "zone")}
+    frames = max_steps // sim.record_every + 2
+    record = {
+        "t": np.empty(frames),
+        "X": np.empty((frames, n, d)),
+        "u": np.empty((frames, n, d)),
+        "force": np.empty((frames, n, d)),
+        "goals": np.empty((frames, n, d)),
+        "in_zone": np.empty((frames, n), dtype=bool),
+    }
+    kept = 0
     path = np.zeros(n)
     min_clearance = np.inf
     inside_before = np.zeros(n, dtype=bool)
+    crossed = np.zeros(n, dtype=bool)
     collisions = 0
     diverged_step = None
     k = 0
@@ -109,9 +136,10 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         deviation = float(np.sqrt(np.max(np.einsum("nd,nd->n", X - step.goals, X - step.goals))))
 
         status = None
-        if inside.any() and sim.collision == "stop":
-            uav = int(np.argmax(inside))
-            status, message = Status.COLLISION, f"UAV {uav + 1} entered an obstacle at t={t:.6g}"
+        if (inside.any() or crossed.any()) and sim.collision == "stop":
+            uav = int(np.argmax(inside | crossed))
+            how = "entered" if inside[uav] else "passed through"
+            status, message = Status.COLLISION, f"UAV {uav + 1} {how} an obstacle by t={t:.6g}"
         elif deviation < sim.tol:
             status, message = Status.GOAL_REACHED, f"goal reached at t={t:.6g}"
         elif k >= max_steps:
@@ -130,9 +158,10 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                 ("u", step.u),
                 ("force", step.force),
                 ("goals", step.goals),
-                ("zone", step.in_zone),
+                ("in_zone", step.in_zone),
             ):
-                frames[key].append(value)
+                record[key][kept] = value
+            kept += 1
         if status is not None:
             break
 
@@ -142,6 +171,10 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             dX *= np.minimum(1.0, sim.max_step / np.maximum(norm, 1e-300))
         if sim.min_clearance is not None:
             dX = guard_steps(scenario.world, X, dX, step.clearance, sim.min_clearance)
+        crossed = _tunnelled(scenario.world, X, dX, step.clearance)
+        if crossed.any():  # the segment went inside: its clearance was 0 or less
+            collisions += int(np.count_nonzero(crossed))
+            min_clearance = min(min_clearance, 0.0)
         X = X + dX
         k += 1
         if progress is not None and (200 * k) // max_steps > (200 * (k - 1)) // max_steps:
@@ -155,12 +188,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
 
     return Result(
         scenario=scenario,
-        t=np.array(frames["t"], dtype=float),
-        X=np.array(frames["X"]),
-        u=np.array(frames["u"]),
-        force=np.array(frames["force"]),
-        goals=np.array(frames["goals"]),
-        in_zone=np.array(frames["zone"], dtype=bool),
+        **{key: value[:kept].copy() for key, value in record.items()},
         status=status,
         message=message,
         t_end=t,

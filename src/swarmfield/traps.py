@@ -9,9 +9,10 @@ World ``k`` of seed ``S`` is the same on every machine.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -221,6 +222,8 @@ def run_bench(
     """Run every planner on trap worlds ``0 .. count-1`` of ``seed``; yields one row per run.
 
     ``sets`` are ``key.path=value`` overrides applied to every world (e.g. ``sim.dt=1e-4``).
+    Workers ignore Ctrl-C; the caller's ``KeyboardInterrupt`` (or closing the generator)
+    terminates them at once, so a batch stops within a second.
     """
     extra = tuple(sets or ())
     work = [(seed, i, n_uavs, p, extra) for i in range(count) for p in planners]
@@ -228,8 +231,12 @@ def run_bench(
     if workers == 1:
         yield from map(_run_one, work)
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        yield from pool.map(_run_one, work)
+    with multiprocessing.Pool(workers, initializer=_ignore_interrupts) as pool:  # exit: terminate
+        yield from pool.imap(_run_one, work)
+
+
+def _ignore_interrupts() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -267,18 +274,51 @@ def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def write_runs(rows: list[dict[str, Any]], out_dir: Path) -> Path:
-    """Write ``runs.parquet`` (one row per run) into ``out_dir``, all or nothing."""
-    import io
+#: Types of the row fields that can be ``null`` (a run that did not reach the goal has no
+#: path ratios), so every flush of :class:`RunsWriter` has the same schema.
+_NULLABLE = ("path_ratio", "leader_path_ratio", "worst_path_ratio", "min_obstacle_clearance")
 
-    import pyarrow as pa
-    import pyarrow.parquet as pq
 
-    from swarmfield.result import write_all
+class RunsWriter:
+    """``runs.parquet`` written as the rows come: a row group every ``every`` rows, so an
+    interrupted batch keeps every finished run.
 
-    buffer = io.BytesIO()
-    pq.write_table(pa.Table.from_pylist(rows), buffer)
-    data = buffer.getvalue()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_all(out_dir, {"runs.parquet": lambda f: f.write(data)})
-    return out_dir / "runs.parquet"
+    Use as a context manager; :meth:`add` one row per run.
+    """
+
+    def __init__(self, path: Path, every: int = 20) -> None:
+        self.path, self.every = path, every
+        self.rows: list[dict[str, Any]] = []
+        self.written = 0
+        self._writer: Any = None
+
+    def __enter__(self) -> RunsWriter:
+        return self
+
+    def add(self, row: dict[str, Any]) -> None:
+        """Queue one row; flush when ``every`` are waiting."""
+        self.rows.append(row)
+        if len(self.rows) >= self.every:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the waiting rows as one row group."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        if not self.rows:
+            return
+        if self._writer is None:
+            schema = pa.Table.from_pylist(self.rows[:1]).schema
+            for name in _NULLABLE:
+                typed = pa.list_(pa.float64()) if name == "path_ratio" else pa.float64()
+                schema = schema.set(schema.get_field_index(name), pa.field(name, typed))
+            self._writer = pq.ParquetWriter(self.path, schema)
+        self._writer.write_table(pa.Table.from_pylist(self.rows, schema=self._writer.schema))
+        self.written += len(self.rows)
+        self.rows = []
+
+    def __exit__(self, *exc: object) -> None:
+        self.flush()
+        if self._writer is not None:
+            self._writer.close()

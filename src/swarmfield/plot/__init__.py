@@ -3,13 +3,21 @@ matplotlib. ``import swarmfield`` does not import this package."""
 
 from swarmfield.plot.animate import animate
 from swarmfield.plot.field import field_map, local_minima
-from swarmfield.plot.figures import deviation, save_run_figures, speed, trajectory, trajectory_3d
+from swarmfield.plot.figures import (
+    deviation,
+    save_figure,
+    save_run_figures,
+    speed,
+    trajectory,
+    trajectory_3d,
+)
 
 __all__ = [
     "animate",
     "deviation",
     "field_map",
     "local_minima",
+    "save_figure",
     "save_run_figures",
     "speed",
     "trajectory",

@@ -8,17 +8,21 @@ until the end, so their number is capped at :data:`PILLOW_MAX_FRAMES`.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import animation
 
+from swarmfield.errors import OptionError, OutputError
 from swarmfield.plot.figures import draw_obstacles, follower_colours
 from swarmfield.result import Result
 
 #: Most frames a Pillow-written GIF may hold (Pillow keeps them all in memory).
 PILLOW_MAX_FRAMES = 600
+#: Most frames of any animation (ten minutes at 20 fps).
+MAX_FRAMES = 12_000
 
 
 def _writer(path: Path, fps: int, frames: int) -> animation.AbstractMovieWriter:
@@ -26,11 +30,11 @@ def _writer(path: Path, fps: int, frames: int) -> animation.AbstractMovieWriter:
         import imageio_ffmpeg
     except ImportError:
         if path.suffix.lower() != ".gif":
-            raise ValueError(
+            raise OptionError(
                 f"{path.name}: writing {path.suffix} needs ffmpeg: pip install 'swarmfield[video]'"
             ) from None
         if frames > PILLOW_MAX_FRAMES:
-            raise ValueError(
+            raise OptionError(
                 f"{frames} frames: a GIF without ffmpeg holds at most {PILLOW_MAX_FRAMES}; lower "
                 "--fps, raise --speed, or pip install 'swarmfield[video]'"
             ) from None
@@ -42,8 +46,13 @@ def _writer(path: Path, fps: int, frames: int) -> animation.AbstractMovieWriter:
 
 def frame_times(result: Result, fps: int, speed: float) -> np.ndarray:
     """Simulated time of every video frame: ``speed`` simulated seconds per second of video."""
-    count = int(np.floor(result.t[-1] / speed * fps)) + 1
-    return np.minimum(np.arange(count) * speed / fps, result.t[-1])
+    count = np.floor(result.t[-1] / speed * fps) + 1
+    if not count <= MAX_FRAMES:
+        raise OptionError(
+            f"--speed: {speed:g} simulated s per video second gives {count:.3g} frames at {fps} "
+            f"fps, over the limit of {MAX_FRAMES:,}; raise --speed or lower --fps"
+        )
+    return np.minimum(np.arange(int(count)) * speed / fps, result.t[-1])
 
 
 def animate(
@@ -74,10 +83,10 @@ def animate(
     """
     path = Path(out)
     if fps < 1:
-        raise ValueError(f"fps: must be at least 1, got {fps}")
+        raise OptionError(f"fps: must be at least 1, got {fps}")
     speed = speed if speed is not None else max(result.t[-1], 1e-9) / 8.0
-    if speed <= 0:
-        raise ValueError(f"speed: must be positive, got {speed}")
+    if not speed > 0:
+        raise OptionError(f"speed: must be positive, got {speed}")
     times = frame_times(result, fps, speed)
     writer = _writer(path, fps, len(times))
     sc = result.scenario
@@ -97,15 +106,24 @@ def animate(
     clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=10)
     ax.set_title(f"{sc.name}: {sc.planner.name}, {result.status.value}", fontsize=10)
     frames = np.searchsorted(result.t, times).clip(0, len(result.t) - 1)
-    with writer.saving(fig, str(path), dpi):
-        for t, k in zip(times, frames, strict=True):
-            first = 0 if trail is None else int(np.searchsorted(result.t, t - trail))
-            for i, line in enumerate(trails):
-                line.set_data(result.X[first : k + 1, i, 0], result.X[first : k + 1, i, 1])
-            for line, (i, j) in zip(links, f.edges, strict=True):
-                line.set_data(result.X[k, [i, j], 0], result.X[k, [i, j], 1])
-            dots.set_offsets(result.X[k, :, :2])
-            clock.set_text(f"t = {t:.3f} s")
-            writer.grab_frame()
-    plt.close(fig)
+    # Written under a temporary name with a lower-case suffix (ffmpeg and matplotlib pick
+    # the format from it), then renamed: the animation appears whole or not at all.
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix.lower()}")
+    try:
+        with writer.saving(fig, str(tmp), dpi):
+            for t, k in zip(times, frames, strict=True):
+                first = 0 if trail is None else int(np.searchsorted(result.t, t - trail))
+                for i, line in enumerate(trails):
+                    line.set_data(result.X[first : k + 1, i, 0], result.X[first : k + 1, i, 1])
+                for line, (i, j) in zip(links, f.edges, strict=True):
+                    line.set_data(result.X[k, [i, j], 0], result.X[k, [i, j], 1])
+                dots.set_offsets(result.X[k, :, :2])
+                clock.set_text(f"t = {t:.3f} s")
+                writer.grab_frame()
+        os.replace(tmp, path)
+    except OSError as err:
+        raise OutputError(f"{path}: cannot write ({err.strerror or err})") from None
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
     return len(times)

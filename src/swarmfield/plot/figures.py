@@ -295,7 +295,21 @@ def save_run_figures(
     for name in names:
         fig, _ = makers[name](result)
         path = out / f"{name}.{fmt}"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        save_figure(fig, path, dpi=110)
         written.append(path)
     return written
+
+
+def save_figure(fig: Figure, path: Any, dpi: int = 110) -> None:
+    """Save and close ``fig``; the file appears whole or not at all
+    (:func:`swarmfield.outdir.write_file`), its format given by the suffix."""
+    import io
+    from pathlib import Path
+
+    from swarmfield.outdir import write_file
+
+    path = Path(path)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=dpi, format=path.suffix.lower().lstrip("."))
+    plt.close(fig)
+    write_file(path, buffer.getvalue())

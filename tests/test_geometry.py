@@ -184,3 +184,47 @@ def test_segments_clear_sees_a_thin_wall_and_keeps_the_clearance():
     np.testing.assert_array_equal(wall.segments_clear(start[:2], end[:2]), [False, True])
     assert not wall.segments_clear(start[2:], end[2:], clearance=0.3)[0]
     assert wall.segments_clear(start[2:], end[2:], clearance=0.1)[0]
+
+
+U_VERTICES = [[-2, -2], [2, -2], [2, 2], [1, 2], [1, -1], [-1, -1], [-1, 2], [-2, 2]]
+
+
+def _crossed_by_sampling(shape, start, end, samples=4001):
+    """Slow reference: dense points along each segment, any inside or on the surface."""
+    s = np.linspace(0.0, 1.0, samples)
+    out = np.zeros((start.shape[0], shape.count), dtype=bool)
+    for p in range(start.shape[0]):
+        points = start[p] + s[:, None] * (end[p] - start[p])
+        out[p] = (shape.signed_distance(points) <= 1e-9).any(axis=0)
+    return out
+
+
+@pytest.mark.parametrize(
+    "shape",
+    [
+        Circles(np.array([[0.0, 0.0], [3.0, 1.0]]), np.array([1.0, 0.5])),
+        Circles(np.array([[0.0, 0.0, 0.0]]), np.array([1.0])),
+        Boxes(np.array([[-1.0, -1.0], [2.0, 2.0]]), np.array([[1.0, -0.99], [3.0, 4.0]])),
+        Boxes(np.array([[-1.0, -1.0, -1.0]]), np.array([[1.0, 1.0, 0.0]])),
+        Polygon(np.array(U_VERTICES)),
+    ],
+    ids=["circles", "sphere", "boxes incl. a thin one", "box 3D", "U polygon"],
+)
+def test_segment_crossing_is_exact_against_dense_sampling(shape, rng):
+    d = shape.dim
+    start = rng.uniform(-5, 5, size=(300, d))
+    end = start + rng.normal(scale=3.0, size=(300, d))
+    got = shape.crossed(start, end)
+    want = _crossed_by_sampling(shape, start, end)
+    # Sampling can miss a graze shorter than its spacing; it never sees a crossing that
+    # is not there. So every sampled hit is found, and misses are rare grazes only.
+    assert (got | ~want).all()
+    assert (got & ~want).sum() <= 3
+    assert got.any() and (~got).any()
+
+
+def test_a_segment_through_a_thin_wall_is_crossed_though_both_ends_are_outside():
+    wall = Boxes(np.array([[5.0, -5.0]]), np.array([[5.001, 5.0]]))
+    start, end = np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[10.0, 0.0], [4.9, 0.0]])
+    assert (wall.signed_distance(np.vstack([start, end])) > 0).all()
+    assert wall.crossed(start, end)[:, 0].tolist() == [True, False]

@@ -195,3 +195,31 @@ def test_progress_is_reported_about_200_times_over_t_max():
     assert r.status is Status.TIMEOUT
     assert len(calls) == 200 and calls == sorted(calls)
     assert calls[-1] == pytest.approx(0.05)
+
+
+def _thin_wall(**sim):
+    data = single_uav([0.0, 0.0], [10.0, 0.0], k_att0=3.0, k_rep=0.0)
+    data["uavs"]["gamma"] = 100.0  # 3 units per step at dt = 1e-3: far more than the wall
+    data["planner"]["controller"] = {"s": "sign", "phi": "linear"}
+    data["obstacles"] = [{"box": {"min": [5.0, -5.0], "max": [5.001, 5.0]}}]
+    data["sim"].update(dt=1e-3, t_max=1.0, **sim)
+    return scenario_from_dict(data)
+
+
+def test_a_step_that_tunnels_through_a_thin_wall_is_a_collision():
+    r = simulate(_thin_wall())
+    assert r.status is Status.COLLISION and "passed through an obstacle" in r.message
+    assert r.collisions == 1 and r.min_obstacle_clearance <= 0
+    # No recorded position is inside the wall: only the segment test can see this.
+    assert (r.scenario.world.signed_distance(r.X.reshape(-1, 2)) > 0).all()
+
+
+def test_a_tunnel_is_counted_once_when_collisions_are_recorded():
+    r = simulate(_thin_wall(collision="record"))
+    assert r.collisions == 1 and r.status is not Status.COLLISION
+
+
+def test_the_clearance_guard_stops_in_front_of_the_thin_wall():
+    r = simulate(_thin_wall(min_clearance=0.05))
+    assert r.collisions == 0 and r.min_obstacle_clearance > 0.04
+    assert r.X[-1, 0, 0] < 5.0

@@ -13,13 +13,14 @@ import contextlib
 import functools
 import os
 import shutil
+import sys
 from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
-import click
 import typer
+import typer.core
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import (
@@ -34,6 +35,7 @@ from rich.progress import (
 )
 from rich.table import Table
 from rich.text import Text
+from typer._click.exceptions import ClickException, NoArgsIsHelpError  # typer's own click
 
 from swarmfield.errors import OptionError, SwarmfieldError
 from swarmfield.outdir import check_file, check_target, staged
@@ -43,7 +45,32 @@ from swarmfield.result import Result
 from swarmfield.scenario import load_scenario
 from swarmfield.simulate import simulate
 
+
+class _OneLineErrors(typer.core.TyperGroup):
+    """The command group: a usage error (unknown option, value out of range, missing
+    argument) is one ``error:`` line and exit 2, like every other user mistake."""
+
+    def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
+        if not standalone_mode:
+            return super().main(*args, standalone_mode=False, **kwargs)
+        try:
+            code = super().main(*args, standalone_mode=False, **kwargs)
+        except NoArgsIsHelpError as err:
+            err.show()
+            sys.exit(2)
+        except ClickException as err:
+            where = f" (see '{err.ctx.command_path} --help')" if getattr(err, "ctx", None) else ""
+            message = " ".join(err.format_message().split())
+            typer.echo(f"error: {message}{where}", err=True)
+            sys.exit(err.exit_code)
+        except typer.Abort:
+            typer.echo("interrupted: nothing was written", err=True)
+            sys.exit(130)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
 app = typer.Typer(
+    cls=_OneLineErrors,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_show_locals=False,
@@ -73,7 +100,7 @@ def _guarded(command: Command) -> Command:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return command(*args, **kwargs)
-        except (typer.Exit, typer.Abort, click.exceptions.ClickException):
+        except (typer.Exit, typer.Abort, ClickException):
             raise
         except SwarmfieldError as err:
             typer.echo(f"error: {err}", err=True)

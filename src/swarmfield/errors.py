@@ -9,7 +9,15 @@ from __future__ import annotations
 
 
 class SwarmfieldError(Exception):
-    """Base class of every error swarmfield raises on purpose."""
+    """Base class of every error swarmfield raises on purpose.
+
+    Its text is always one printable line: control characters that came in with user input
+    (a newline in a key, an escape sequence in a file name) are shown escaped.
+    """
+
+    def __str__(self) -> str:
+        text = super().__str__()
+        return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class ScenarioError(SwarmfieldError, ValueError):

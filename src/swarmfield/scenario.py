@@ -66,9 +66,16 @@ MAX_PAIRS = 2_000_000
 #: Most steps of ``planner.escape.step`` one look-ahead or one traced escape arc may take.
 MAX_ESCAPE_STEPS = 10_000
 
-Positive = Annotated[float, Field(gt=0)]
-NonNegative = Annotated[float, Field(ge=0)]
-Point = Annotated[list[float], Field(min_length=2, max_length=3)]
+#: Largest magnitude of any other number in a scenario (gains, times, lengths, counts).
+MAX_MAGNITUDE = 1e9
+#: Largest magnitude of a coordinate: scenes up to 10,000 km in metres.
+MAX_COORDINATE = 1e7
+
+Positive = Annotated[float, Field(gt=0, le=MAX_MAGNITUDE)]
+NonNegative = Annotated[float, Field(ge=0, le=MAX_MAGNITUDE)]
+Count = Annotated[int, Field(ge=1, le=int(MAX_MAGNITUDE))]
+Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
+Point = Annotated[list[Coordinate], Field(min_length=2, max_length=3)]
 
 
 def _as_list(value: Any) -> Any:
@@ -107,7 +114,7 @@ class SimSettings(_Section):
     collision: Literal["stop", "record"] = "stop"
     max_step: Positive | None = None
     min_clearance: Positive | None = None
-    record_every: Annotated[int, Field(ge=1)] = 1
+    record_every: Count = 1
 
 
 class UAVs(_Section):
@@ -193,15 +200,15 @@ class EscapeSpec(_Section):
     t0: Positive = 10.0
     beta: Annotated[float, Field(gt=0, lt=1)] = 0.99
     t_min: Positive = 1e-3
-    max_iterations: Annotated[int, Field(ge=1)] = 2000
-    max_attempts: Annotated[int, Field(ge=1)] = 20
+    max_iterations: Count = 2000
+    max_attempts: Count = 20
     step: Positive = 0.3
     step_mode: Literal["distance", "controller"] = "distance"
     max_length: Positive = 30.0
     stop_turning: bool = True
     clearance: Positive = 0.1
     min_distance: NonNegative = 1.5
-    c: Annotated[float, Field(gt=1)] = 1.28
+    c: Annotated[float, Field(gt=1, le=MAX_MAGNITUDE)] = 1.28
     theta0: Annotated[float, Field(gt=0, le=180)] = 80.0
     max_rotation: Annotated[float, Field(gt=0, le=180)] | None = 10.0
     direction_rule: Literal["trace", "cross", "angles"] = "trace"
@@ -385,7 +392,7 @@ def _check_work(sc: Scenario) -> None:
         )
     values = (steps // sim.record_every + 2) * n * d
     if values > MAX_RECORDED_VALUES:
-        least = int(np.ceil(steps * n * d / MAX_RECORDED_VALUES))
+        least = int(np.ceil(steps / max(MAX_RECORDED_VALUES // (n * d) - 2, 1)))
         raise ScenarioError(
             f"sim.record_every: {values:.3g} recorded values (frames x UAVs x axes), over the "
             f"limit of {MAX_RECORDED_VALUES:,}; set it to {least} or more"

@@ -126,65 +126,70 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     collisions = 0
     diverged_step = None
     k = 0
-    while True:
-        t = round(k * sim.dt, 12)
-        step = planner.step(t, X)
-        inside = step.clearance <= 0
-        collisions += int(np.count_nonzero(inside & ~inside_before))
-        inside_before = inside
-        min_clearance = min(min_clearance, float(step.clearance.min()))
-        deviation = float(np.sqrt(np.max(np.einsum("nd,nd->n", X - step.goals, X - step.goals))))
-
-        status = None
-        if (inside.any() or crossed.any()) and sim.collision == "stop":
-            uav = int(np.argmax(inside | crossed))
-            how = "entered" if inside[uav] else "passed through"
-            status, message = Status.COLLISION, f"UAV {uav + 1} {how} an obstacle by t={t:.6g}"
-        elif deviation < sim.tol:
-            status, message = Status.GOAL_REACHED, f"goal reached at t={t:.6g}"
-        elif k >= max_steps:
-            status, message = (
-                Status.TIMEOUT,
-                f"t_max={sim.t_max:g} reached, deviation {deviation:.3g}",
-            )
-        elif not np.isfinite(step.u).all():
-            status, message = Status.DIVERGED, f"non-finite velocity at step {k} (t={t:.6g})"
-            diverged_step = k
-
-        if status is not None or k % sim.record_every == 0:
-            for key, value in (
-                ("t", t),
-                ("X", X),
-                ("u", step.u),
-                ("force", step.force),
-                ("goals", step.goals),
-                ("in_zone", step.in_zone),
-            ):
-                record[key][kept] = value
-            kept += 1
-        if status is not None:
-            break
-
-        dX = sim.dt * step.u
-        if sim.max_step is not None:
-            norm = np.linalg.norm(dX, axis=1, keepdims=True)
-            dX *= np.minimum(1.0, sim.max_step / np.maximum(norm, 1e-300))
-        if sim.min_clearance is not None:
-            dX = guard_steps(scenario.world, X, dX, step.clearance, sim.min_clearance)
-        crossed = _tunnelled(scenario.world, X, dX, step.clearance)
-        if crossed.any():  # the segment went inside: its clearance was 0 or less
-            collisions += int(np.count_nonzero(crossed))
-            min_clearance = min(min_clearance, 0.0)
-        X = X + dX
-        k += 1
-        if progress is not None and (200 * k) // max_steps > (200 * (k - 1)) // max_steps:
-            progress(k * sim.dt)
-        if not (np.isfinite(X).all() and (X >= lo).all() and (X <= hi).all()):
+    # Overflow and invalid values are not warnings on stderr: a non-finite velocity or
+    # position ends the run as ``diverged`` with the step, below.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        while True:
             t = round(k * sim.dt, 12)
-            status, message = Status.DIVERGED, f"state blew up at step {k} (t={t:.6g})"
-            diverged_step = k
-            break
-        path += np.linalg.norm(dX, axis=1)
+            step = planner.step(t, X)
+            inside = step.clearance <= 0
+            collisions += int(np.count_nonzero(inside & ~inside_before))
+            inside_before = inside
+            min_clearance = min(min_clearance, float(step.clearance.min()))
+            deviation = float(
+                np.sqrt(np.max(np.einsum("nd,nd->n", X - step.goals, X - step.goals)))
+            )
+
+            status = None
+            if (inside.any() or crossed.any()) and sim.collision == "stop":
+                uav = int(np.argmax(inside | crossed))
+                how = "entered" if inside[uav] else "passed through"
+                status, message = Status.COLLISION, f"UAV {uav + 1} {how} an obstacle by t={t:.6g}"
+            elif deviation < sim.tol:
+                status, message = Status.GOAL_REACHED, f"goal reached at t={t:.6g}"
+            elif k >= max_steps:
+                status, message = (
+                    Status.TIMEOUT,
+                    f"t_max={sim.t_max:g} reached, deviation {deviation:.3g}",
+                )
+            elif not np.isfinite(step.u).all():
+                status, message = Status.DIVERGED, f"non-finite velocity at step {k} (t={t:.6g})"
+                diverged_step = k
+
+            if status is not None or k % sim.record_every == 0:
+                for key, value in (
+                    ("t", t),
+                    ("X", X),
+                    ("u", step.u),
+                    ("force", step.force),
+                    ("goals", step.goals),
+                    ("in_zone", step.in_zone),
+                ):
+                    record[key][kept] = value
+                kept += 1
+            if status is not None:
+                break
+
+            dX = sim.dt * step.u
+            if sim.max_step is not None:
+                norm = np.linalg.norm(dX, axis=1, keepdims=True)
+                dX *= np.minimum(1.0, sim.max_step / np.maximum(norm, 1e-300))
+            if sim.min_clearance is not None:
+                dX = guard_steps(scenario.world, X, dX, step.clearance, sim.min_clearance)
+            crossed = _tunnelled(scenario.world, X, dX, step.clearance)
+            if crossed.any():  # the segment went inside: its clearance was 0 or less
+                collisions += int(np.count_nonzero(crossed))
+                min_clearance = min(min_clearance, 0.0)
+            X = X + dX
+            k += 1
+            if progress is not None and (200 * k) // max_steps > (200 * (k - 1)) // max_steps:
+                progress(k * sim.dt)
+            if not (np.isfinite(X).all() and (X >= lo).all() and (X <= hi).all()):
+                t = round(k * sim.dt, 12)
+                status, message = Status.DIVERGED, f"state blew up at step {k} (t={t:.6g})"
+                diverged_step = k
+                break
+            path += np.linalg.norm(dX, axis=1)
 
     return Result(
         scenario=scenario,

@@ -1,0 +1,230 @@
+"""Hostile input: every malformed file, value or override is one ScenarioError line, never
+another exception, a hang or a silent reinterpretation."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import PAPER_41, SCENARIOS
+from swarmfield.errors import ScenarioError
+from swarmfield.scenario import (
+    MAX_STEPS,
+    apply_overrides,
+    load_scenario,
+    scenario_from_dict,
+)
+from swarmfield.simulate import simulate
+from swarmfield.yamlio import MAX_DEPTH, parse_yaml, read_yaml
+
+GROUP1 = SCENARIOS / "paper-4.1-group1.yaml"
+
+
+@pytest.mark.parametrize(
+    ("raw", "expected"),
+    [
+        (b"name: caf\xe9\n", "not UTF-8 text (byte 0xe9 at offset 9)"),
+        (b"\x1f\x8b\x08\x00\x00", "not UTF-8 text (byte 0x8b at offset 1)"),
+        ("name: x\n".encode("utf-16"), "not UTF-8 text (byte 0xff at offset 0)"),
+        (b"name: a\x00b\n", "special characters are not allowed"),
+        (b"a: " + b"[" * 1000 + b"]" * 1000, f"nested more than {MAX_DEPTH} levels deep"),
+        (b"seed: " + b"9" * 5000, "integer of 5000 digits is too long"),
+        (b"sim: {dt: 1}\nsim: {dt: 2}\n", "line 2: key 'sim' given twice"),
+        (b"x: !!python/object/apply:os.system [ls]", "could not determine a constructor"),
+    ],
+)
+def test_unreadable_files_are_one_line_errors(tmp_path, raw, expected):
+    path = tmp_path / "bad.yaml"
+    path.write_bytes(raw)
+    with pytest.raises(ScenarioError) as err:
+        read_yaml(path)
+    assert expected in str(err.value) and "\n" not in str(err.value)
+    assert str(err.value).startswith(str(path))
+
+
+def test_an_alias_bomb_is_refused_not_expanded():
+    levels = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    levels += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]" for i in range(1, 9)]
+    with pytest.raises(ScenarioError, match="more than 1,000,000 values"):
+        parse_yaml("\n".join(levels), "bomb.yaml")
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [
+        ("1:30", "1:30"),  # YAML 1.1 would read 90
+        ("1e-4", 1e-4),  # YAML 1.1 would read the text "1e-4"
+        ("010", 10),  # YAML 1.1 would read octal 8
+        ("yes", "yes"),
+        ("2026-12-14", "2026-12-14"),
+        ("0x1f", 31),
+        ("-.inf", -np.inf),
+    ],
+)
+def test_scalars_follow_yaml_1_2(text, value):
+    assert parse_yaml(f"v: {text}", "f") == {"v": value}
+
+
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [
+        ("sim.t_max=true", "sim.t_max: Input should be a valid number (got True)"),
+        ('sim.t_max="1.5"', "sim.t_max: Input should be a valid number (got '1.5')"),
+        ("sim.t_max=1:30", "sim.t_max: Input should be a valid number (got '1:30')"),
+        ("seed=-1", "seed: Input should be greater than or equal to 0"),
+        ("seed=1.0", "seed: Input should be a valid integer"),
+        ("name=12", "name: Input should be a valid string (got 12)"),
+        ("sim.dt=5", "sim.dt: 5 is longer than sim.t_max (3)"),
+        ("sim.dt=5e-324", "sim: t_max / dt = inf steps, over the limit of 2,000,000"),
+        ("sim.dt=1e-7", "sim: t_max / dt = 3e+07 steps, over the limit of 2,000,000"),
+        ("uavs.start.²=[1, 2]", "uavs.start.² is not an index of the list"),
+        ("uavs.start.\u0661=[1, 2]", "uavs.start.\u0661 is not an index of the list"),
+        ("planner.escape.lookahead=1e9", "lookahead / step = 3.33e+09 steps"),
+        ("planner.escape.window=1e4", "planner.escape.window: 2e+07 steps of sim.dt x 5 UAVs"),
+    ],
+)
+def test_values_are_strict(override, expected):
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(GROUP1, [override])
+    assert expected in str(err.value), str(err.value)
+
+
+def test_the_step_cap_names_the_numbers_and_the_fix():
+    with pytest.raises(ScenarioError, match=r"raise sim\.dt or lower sim\.t_max"):
+        load_scenario(GROUP1, [f"sim.t_max={2 * MAX_STEPS * 5e-4}"])
+
+
+def test_recording_is_capped_and_record_every_lifts_it():
+    sets = ["sim.dt=1e-6", "sim.t_max=1.5"]
+    with pytest.raises(ScenarioError, match=r"sim\.record_every: .* set it to 2 or more"):
+        load_scenario(GROUP1, sets)
+    assert load_scenario(GROUP1, [*sets, "sim.record_every=2"]).sim.record_every == 2
+
+
+def _polygon_world(vertices):
+    data = copy.deepcopy(PAPER_41)
+    data["obstacles"] = [{"polygon": {"vertices": vertices}}]
+    return data
+
+
+@pytest.mark.parametrize(
+    ("vertices", "expected"),
+    [
+        (
+            [[20, 5], [30, 5], [30, 8], [20, 8], [20, 5]],
+            "obstacles[0].polygon.vertices[4]: repeats vertices[0] [20.0, 5.0]",
+        ),
+        (
+            [[20, 5], [25, 5], [30, 5], [30, 8], [20, 8]],
+            "obstacles[0].polygon.vertices[1]: [25.0, 5.0] is on the straight line",
+        ),
+        ([[20, 5], [30, 5], [40, 5]], "is on the straight line"),
+    ],
+)
+def test_degenerate_polygons_are_refused(vertices, expected):
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(_polygon_world(vertices))
+    assert expected in str(err.value)
+
+
+def test_a_start_inside_a_polygon_is_refused():
+    with pytest.raises(ScenarioError, match=r"uavs.start\[0\] \(UAV 1\).*inside obstacles\[0\]"):
+        scenario_from_dict(_polygon_world([[0, 9], [3, 9], [3, 13], [0, 13]]))
+
+
+def test_too_many_uavs_or_pairs_are_refused():
+    data = copy.deepcopy(PAPER_41)
+    data["uavs"]["start"] = [[float(i), -5.0] for i in range(10_001)]
+    with pytest.raises(ScenarioError, match=r"uavs\.start: List should have at most 10000 items"):
+        scenario_from_dict(data)
+    n = 5000
+    data = copy.deepcopy(PAPER_41)
+    data["uavs"] = {"start": [[float(i % 50), -5.0 - i // 50] for i in range(n)]}
+    data["formation"] = {"goal": [50, 11], "edges": [[i, i + 1] for i in range(1, n)]}
+    data["planner"].update(h=[1.0], tau=[1.0])
+    data["sim"]["t_max"] = 0.05
+    data["obstacles"] = [
+        {"circle": {"center": [60.0 + i % 20, 20.0 + i // 20], "radius": 0.1}} for i in range(401)
+    ]
+    with pytest.raises(ScenarioError, match=r"5000 UAVs x 401 obstacles .* over the limit"):
+        scenario_from_dict(data)
+
+
+# --- property-based: random damage to a real scenario -----------------------------------
+
+#: The 4.1 scenario cut short, so that every accepted mutation can also be run.
+SHORT = apply_overrides(PAPER_41, ["sim.t_max=0.01", "sim.dt=1e-3"])
+
+hostile = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(min_value=-(10**30), max_value=10**30),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
+    st.lists(st.lists(st.integers(-3, 60), max_size=3), max_size=6),
+    st.dictionaries(st.text(max_size=5), st.integers(), max_size=2),
+)
+
+
+def _leaves(node, path=()):
+    if isinstance(node, dict):
+        for key, value in node.items():
+            yield from _leaves(value, (*path, key))
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            yield from _leaves(value, (*path, i))
+    yield path
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_any_damaged_scenario_is_a_scenario_error_or_runs(data):
+    scenario = copy.deepcopy(SHORT)
+    paths = [p for p in _leaves(scenario) if p]
+    for _ in range(data.draw(st.integers(1, 3))):
+        path = data.draw(st.sampled_from(paths))
+        node = scenario
+        for part in path[:-1]:  # an earlier mutation may have replaced part of the path
+            try:
+                node = node[part]
+            except (KeyError, IndexError, TypeError):
+                node = None
+                break
+        last = path[-1]
+        if isinstance(node, dict) or (
+            isinstance(node, list) and isinstance(last, int) and last < len(node)
+        ):
+            node[last] = data.draw(hostile)
+    try:
+        sc = scenario_from_dict(scenario)
+    except ScenarioError as err:
+        assert "\n" not in str(err)
+        return
+    result = simulate(sc)
+    assert result.status.value in {"goal_reached", "timeout", "collision", "diverged"}
+    assert np.isfinite(result.t).all()
+
+
+@settings(max_examples=150, deadline=None)
+@given(key=st.text(max_size=20), value=st.text(max_size=20))
+def test_any_override_is_a_scenario_error_or_valid(key, value):
+    try:
+        scenario_from_dict(apply_overrides(SHORT, [f"{key}={value}"]))
+    except ScenarioError as err:
+        assert "\n" not in str(err)
+
+
+@settings(max_examples=100, deadline=None)
+@given(raw=st.binary(max_size=200))
+def test_any_bytes_are_a_scenario_error_or_valid(tmp_path_factory, raw):
+    path = tmp_path_factory.mktemp("fuzz") / "f.yaml"
+    path.write_bytes(raw)
+    try:
+        load_scenario(path)
+    except ScenarioError as err:
+        assert "\n" not in str(err)

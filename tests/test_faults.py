@@ -144,6 +144,12 @@ DAMAGE = {
         lambda r: _npz(r, lambda a: a.update(t=np.zeros(10**6))),
         "the summary allows 1 to",
     ),
+    "forged step count": (
+        lambda r: (r / "summary.json").write_text(
+            (r / "summary.json").read_text().replace('"steps": 100', '"steps": 100000000')
+        ),
+        "summary.json says 100000000 steps; its scenario allows 100",
+    ),
     "bad JSON": (lambda r: (r / "summary.json").write_text("{"), "not a summary written"),
     "NaN in JSON": (
         lambda r: (r / "summary.json").write_text(
@@ -299,3 +305,31 @@ def test_usage_errors_are_one_line_and_exit_2(args, expected):
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and expected in lines[0], res.stderr
+
+
+def test_a_closed_or_full_standard_output_is_not_a_bug():
+    command = [sys.executable, "-m", "swarmfield", "planners"]
+    closed = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    closed.stdout.close()
+    assert closed.wait(timeout=60) == 141 and closed.stderr.read() == b""
+    with open("/dev/full", "w") as full:
+        res = subprocess.run(command, stdout=full, stderr=subprocess.PIPE, text=True, timeout=60)
+    assert res.returncode == 2
+    assert res.stderr.strip() == "error: cannot write the output (No space left on device)"
+
+
+@pytest.mark.parametrize("exchange", [True, False], ids=["renameat2", "two renames"])
+def test_publishing_replaces_wholly_with_or_without_an_atomic_exchange(
+    tmp_path, monkeypatch, exchange
+):
+    from swarmfield import outdir
+
+    if not exchange:
+        monkeypatch.setattr(outdir, "_renameat2", None)
+    out = tmp_path / "out"
+    with outdir.staged(out, marker={"kind": "test"}) as stage:
+        (stage / "old.txt").write_text("old")
+    with outdir.staged(out, force=True, marker={"kind": "test"}) as stage:
+        (stage / "new.txt").write_text("new")
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "new.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

@@ -10,6 +10,7 @@ simulation starts where it can be), 3 an internal error (one line; ``--debug`` o
 from __future__ import annotations
 
 import contextlib
+import errno
 import functools
 import os
 import shutil
@@ -79,6 +80,8 @@ app = typer.Typer(
 #: Environment variable that, set to 1, lets an internal error's traceback through.
 DEBUG_ENV = "SWARMFIELD_DEBUG"
 _state = {"debug": False}
+#: Errors of the terminal or pipe the command prints to (not bugs, not the user's input).
+_OUTPUT_ERRNOS = (errno.ENOSPC, errno.EIO, errno.EDQUOT)
 Command = TypeVar("Command", bound=Callable[..., Any])
 
 
@@ -108,7 +111,12 @@ def _guarded(command: Command) -> Command:
         except KeyboardInterrupt:
             typer.echo("interrupted: nothing was written", err=True)
             raise typer.Exit(130) from None
+        except BrokenPipeError:
+            _reader_gone()
         except Exception as err:
+            if isinstance(err, OSError) and err.errno in _OUTPUT_ERRNOS:
+                typer.echo(f"error: cannot write the output ({err.strerror})", err=True)
+                raise typer.Exit(2) from None
             if _state["debug"]:
                 raise
             text = " ".join(str(err).split())[:200]
@@ -131,8 +139,20 @@ def _command(*names: str, group: typer.Typer = app) -> Callable[[Command], Comma
     return register
 
 
+def _reader_gone() -> None:
+    """The reader of standard output went away (``swarmfield planners | head -1``): stop
+    quietly with 141, the shell's code for SIGPIPE (1 would mean a run missed its goal)."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    raise SystemExit(141)
+
+
+class _Console(Console):
+    def on_broken_pipe(self) -> None:
+        _reader_gone()
+
+
 #: Tables are wider than 80 columns; keep them whole (180 columns) when the output is a pipe.
-console = Console(highlight=False, width=max(180, shutil.get_terminal_size().columns))
+console = _Console(highlight=False, width=max(180, shutil.get_terminal_size().columns))
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)]
 SetOpt = Annotated[

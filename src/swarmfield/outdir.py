@@ -115,6 +115,11 @@ def _remove_orphans(folder: Path, prefix: str) -> None:
                 path.unlink(missing_ok=True)
 
 
+def _staging_folder(out: Path) -> Path:
+    """A new hidden sibling of ``out``, named after this process (see :func:`_remove_orphans`)."""
+    return Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-{os.getpid()}-"))
+
+
 def _publish(stage: Path, out: Path, force: bool) -> None:
     """Move the complete ``stage`` to ``out`` in one step (see the module docstring)."""
     if not (out.exists() or out.is_symlink()):
@@ -130,7 +135,7 @@ def _publish(stage: Path, out: Path, force: bool) -> None:
     if _rename2(stage, out, _RENAME_EXCHANGE):
         shutil.rmtree(stage, ignore_errors=True)  # now holds the old folder
         return
-    aside = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-{os.getpid()}-"))
+    aside = _staging_folder(out)
     os.rename(out, aside / "old")
     os.rename(stage, out)
     shutil.rmtree(aside, ignore_errors=True)
@@ -169,7 +174,7 @@ def staged(
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         _remove_orphans(out.parent, f".{out.name}.staging-")
-        stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-{os.getpid()}-"))
+        stage = _staging_folder(out)
     except OSError as err:
         raise OutputError(f"{out}: cannot write ({err.strerror or err})") from None
     try:

@@ -229,6 +229,12 @@ def _read_arrays(path: Path, summary: _SavedSummary, scenario: Scenario) -> dict
             f"{path.parent}: summary.json says {summary.n_uavs} UAVs in {summary.dim}D, "
             f"scenario.yaml {n} in {d}D"
         )
+    max_steps = round(scenario.sim.t_max / scenario.sim.dt)
+    if summary.steps > max_steps:
+        raise RunFolderError(
+            f"{path.parent}: summary.json says {summary.steps} steps; its scenario allows "
+            f"{max_steps}"
+        )
     most_frames = summary.steps // scenario.sim.record_every + 2
     try:
         with zipfile.ZipFile(path) as archive:

@@ -282,6 +282,11 @@ class Scenario(_Section):
         """Space dimension, 2 or 3."""
         return len(self.uavs.start[0])
 
+    @property
+    def field_elements(self) -> int:
+        """Obstacle elements each UAV is compared with per step (a polygon counts per edge)."""
+        return sum(len(o.polygon.vertices) if o.polygon is not None else 1 for o in self.obstacles)
+
     @cached_property
     def start(self) -> np.ndarray:
         """``(n, d)`` start positions."""
@@ -397,7 +402,7 @@ def _check_work(sc: Scenario) -> None:
             f"sim.record_every: {values:.3g} recorded values (frames x UAVs x axes), over the "
             f"limit of {MAX_RECORDED_VALUES:,}; set it to {least} or more"
         )
-    elements = sum(len(o.polygon.vertices) if o.polygon is not None else 1 for o in sc.obstacles)
+    elements = sc.field_elements
     if n * elements > MAX_PAIRS:
         raise ScenarioError(
             f"obstacles: {n} UAVs x {elements} obstacles (polygon edges counted) = "

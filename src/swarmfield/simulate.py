@@ -75,11 +75,12 @@ def guard_steps(
 def _tunnelled(world: World, X: np.ndarray, dX: np.ndarray, clearance: np.ndarray) -> np.ndarray:
     """``(n,)``: UAVs whose step passes through an obstacle but ends outside it (a step that
     ends inside is seen at the next step). Only steps longer than the UAV's clearance can reach
-    an obstacle, so only those are tested."""
+    an obstacle, so only those are tested; usually none is, which one comparison shows."""
     out = np.zeros(X.shape[0], dtype=bool)
-    if world.n_obstacles == 0:
+    if world.n_obstacles == 0 or np.abs(dX).max() * np.sqrt(X.shape[1]) < clearance.min():
         return out
-    long = np.flatnonzero((clearance > 0) & (np.linalg.norm(dX, axis=1) >= clearance))
+    reach = np.einsum("nd,nd->n", dX, dX) >= clearance * clearance
+    long = np.flatnonzero(reach & (clearance > 0))
     if long.size:
         end = X[long] + dX[long]
         hit = world.crossed(X[long], end) & (world.signed_distance(end).min(axis=1) > 0)

@@ -18,7 +18,7 @@ from scipy.optimize import minimize
 
 from swarmfield.fields import aapf, apf
 from swarmfield.plot.figures import draw_obstacles
-from swarmfield.scenario import Scenario
+from swarmfield.scenario import MAX_PAIRS, Scenario
 
 #: Planners whose repulsion is the goal-scaled one of eqs. 12-16.
 _AAPF_FAMILY = ("aapf", "dsa-aapf")
@@ -41,6 +41,20 @@ def leader_field(scenario: Scenario, points: np.ndarray) -> tuple[np.ndarray, np
     ) + rep_f
 
 
+def _on_grid(scenario: Scenario, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`leader_field` and the clearance at many points, in chunks of at most
+    :data:`~swarmfield.scenario.MAX_PAIRS` point-obstacle pairs, so memory stays bounded."""
+    chunk = max(1, MAX_PAIRS // max(1, scenario.field_elements))
+    U, F, clearance = [], [], []
+    for s in range(0, points.shape[0], chunk):
+        part = points[s : s + chunk]
+        u, f = leader_field(scenario, part)
+        U.append(u)
+        F.append(f)
+        clearance.append(scenario.world.signed_distance(part).min(axis=1, initial=np.inf))
+    return np.concatenate(U), np.concatenate(F), np.concatenate(clearance)
+
+
 def _extent(scenario: Scenario, margin: float) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = scenario.extent()
     return lo - margin, hi + margin
@@ -56,9 +70,9 @@ def local_minima(scenario: Scenario, resolution: int = 200, margin: float = 2.0)
     xs, ys = np.linspace(lo[0], hi[0], resolution), np.linspace(lo[1], hi[1], resolution)
     gx, gy = np.meshgrid(xs, ys)
     pts = np.column_stack([gx.ravel(), gy.ravel()])
-    U, _ = leader_field(scenario, pts)
+    U, _, clearance = _on_grid(scenario, pts)
     U = U.reshape(gx.shape)
-    free = scenario.world.signed_distance(pts).min(axis=1, initial=np.inf).reshape(gx.shape) > 0
+    free = clearance.reshape(gx.shape) > 0
     U = np.where(free, U, np.inf)
     core = U[1:-1, 1:-1]
     is_min = np.isfinite(core)
@@ -105,8 +119,8 @@ def field_map(
     xs, ys = np.linspace(lo[0], hi[0], resolution), np.linspace(lo[1], hi[1], resolution)
     gx, gy = np.meshgrid(xs, ys)
     pts = np.column_stack([gx.ravel(), gy.ravel()])
-    U, F = leader_field(scenario, pts)
-    inside = scenario.world.signed_distance(pts).min(axis=1, initial=np.inf) <= 0
+    U, F, clearance = _on_grid(scenario, pts)
+    inside = clearance <= 0
     U = np.ma.masked_array(U, inside).reshape(gx.shape)
     positive = U.compressed()[U.compressed() > 0]
     # The repulsion next to a wall dwarfs everything else; saturate the top 5 %.

@@ -21,7 +21,10 @@ from swarmfield.simulate import simulate
 
 def test_table1_direction_functions():
     z = np.linspace(-1, 1, 2001)
-    np.testing.assert_allclose(DIRECTION_FUNCTIONS["sat"](z), np.clip(10 * z, -1, 1), atol=1e-12)
+    printed = 5.0 * (np.abs(z + 0.1) - np.abs(z - 0.1))  # Table 1 as printed
+    np.testing.assert_allclose(DIRECTION_FUNCTIONS["sat"](z), printed, atol=1e-12)
+    huge = np.array([-4.7e17, 1e16, 1e300])  # where the printed form cancels to 0
+    np.testing.assert_array_equal(DIRECTION_FUNCTIONS["sat"](huge), [-1.0, 1.0, 1.0])
     np.testing.assert_allclose(DIRECTION_FUNCTIONS["sign"](z), np.sign(z))
     np.testing.assert_allclose(DIRECTION_FUNCTIONS["smooth"](z), z / (np.abs(z) + 0.1))
     for s in DIRECTION_FUNCTIONS.values():

@@ -33,7 +33,9 @@ def _sign(z: Array) -> Array:
 
 
 def _sat(z: Array) -> Array:
-    return 5.0 * (np.abs(z + 0.1) - np.abs(z - 0.1))
+    # Table 1's 5 (|z + 0.1| - |z - 0.1|), written as the clip it equals: the printed form
+    # cancels to 0 for |z| > ~1e15 in floating point, which would stop a UAV under a huge force.
+    return np.clip(10.0 * z, -1.0, 1.0)
 
 
 def _smooth(z: Array) -> Array:

@@ -14,33 +14,51 @@ if TYPE_CHECKING:
 
 #: A follower is back in its slot when within this distance of ``X_1 - D_i``.
 SLOT_TOLERANCE = 0.05
-#: Pairs of UAV distances evaluated at once by :func:`min_uav_distance`.
+#: Pairs of UAV distances evaluated at once by :func:`min_uav_gap`.
 _PAIR_CHUNK = 2_000_000
 
 
 def min_uav_distance(X: np.ndarray) -> float | None:
-    """Smallest distance between two UAVs over the recorded frames ``(T, n, d)``.
+    """Smallest distance between two UAV centres over the recorded frames ``(T, n, d)``;
+    ``None`` for a single UAV."""
+    return min_uav_gap(X, np.zeros(X.shape[1]))
 
-    ``None`` for a single UAV. Memory stays bounded: frames are taken in blocks of at most
-    :data:`_PAIR_CHUNK` pairs, and for swarms with more pairs than that each frame's nearest
-    neighbours come from a k-d tree instead of the ``n x n`` distance matrix.
+
+def min_uav_gap(X: np.ndarray, radii: np.ndarray) -> float | None:
+    """Smallest gap between two UAV bodies (centre distance minus both radii ``(n,)``) over
+    the recorded frames ``(T, n, d)``; negative when bodies overlapped, ``None`` for one UAV.
+
+    Memory stays bounded: frames are taken in blocks of at most :data:`_PAIR_CHUNK` pairs, and
+    for swarms with more pairs than that each frame is searched with a k-d tree instead of the
+    ``n x n`` distance matrix (every pair within the nearest-neighbour distance plus twice the
+    largest radius: the pair with the smallest gap is always among them).
     """
-    T, n, _ = X.shape
+    frames, n, _ = X.shape
     if n < 2:
         return None
     if n * n > _PAIR_CHUNK:
         from scipy.spatial import cKDTree
 
-        return float(min(cKDTree(frame).query(frame, k=2)[0][:, 1].min() for frame in X))
+        reach = 2.0 * float(radii.max(initial=0.0))
+        best = np.inf
+        for frame in X:
+            tree = cKDTree(frame)
+            nearest = float(tree.query(frame, k=2)[0][:, 1].min())
+            pairs = tree.query_pairs(nearest + reach + 1e-12, output_type="ndarray")
+            i, j = pairs[:, 0], pairs[:, 1]
+            gap = np.linalg.norm(frame[i] - frame[j], axis=1) - radii[i] - radii[j]
+            best = min(best, float(gap.min(initial=np.inf)))
+        return best
     iu = np.triu_indices(n, k=1)
+    sums = radii[iu[0]] + radii[iu[1]]
     per_chunk = max(1, _PAIR_CHUNK // (n * n))
     best = np.inf
-    for s in range(0, T, per_chunk):
+    for s in range(0, frames, per_chunk):
         block = X[s : s + per_chunk]
         gap = block[:, :, None, :] - block[:, None, :, :]
-        d2 = np.einsum("tijd,tijd->tij", gap, gap)[:, iu[0], iu[1]]
-        best = min(best, float(d2.min()))
-    return float(np.sqrt(best))
+        d = np.sqrt(np.einsum("tijd,tijd->tij", gap, gap)[:, iu[0], iu[1]])
+        best = min(best, float((d - sums).min()))
+    return best
 
 
 def reformation_time(result: Result, tolerance: float = SLOT_TOLERANCE) -> float | None:
@@ -116,6 +134,8 @@ def summary(result: Result) -> dict[str, Any]:
         "min_obstacle_clearance": float(clearance) if np.isfinite(clearance) else None,
         "min_uav_distance": min_uav_distance(result.X),
         "collisions": result.collisions,
+        "uav_collisions": result.uav_collisions,
+        "min_uav_gap": min_uav_gap(result.X, sc.radius),
         "path_length": result.path_length.tolist(),
         "path_ratio": ratios,
         "path_ratio_note": ratio_note,

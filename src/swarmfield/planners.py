@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from swarmfield.escape import Escape
-from swarmfield.fields import aapf, apf
+from swarmfield.fields import aapf, apf, separation
 from swarmfield.geometry import Contacts
 
 if TYPE_CHECKING:
@@ -137,9 +137,16 @@ class Planner(ABC):
         """Forget the smoothing memory of these UAVs (after an escape); none without smoothing."""
 
     def step(self, t: float, X: np.ndarray) -> Step:
-        """Velocities at time ``t`` for positions ``X``."""
+        """Velocities at time ``t`` for positions ``X``; with ``planner.separation`` the
+        UAV-UAV repulsion joins the resultant before smoothing."""
         field = self.evaluate(X)
-        force = self.smooth(field.attraction + field.repulsion)
+        resultant = field.attraction + field.repulsion
+        sep = self.params.separation
+        if sep is not None:
+            resultant = resultant + separation.separation(
+                X, self.scenario.radius, sep.radius, sep.gain
+            )
+        force = self.smooth(resultant)
         u = self.controller(force, self.gamma)
         if self.escape is not None:
             u = self.escape.update(t, X, field, u)

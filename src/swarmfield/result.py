@@ -55,7 +55,9 @@ class Result:
     min_obstacle_clearance
         Smallest signed distance of any UAV to any obstacle surface over every step.
     collisions
-        How many times a UAV entered an obstacle.
+        How many times a UAV's body entered an obstacle (or a step passed through one).
+    uav_collisions
+        How many times two UAV bodies began to overlap (``uavs.radius``).
     diverged_step
         Step at which the state went non-finite or blew up, else ``None``.
     events
@@ -78,6 +80,7 @@ class Result:
     path_length: np.ndarray
     min_obstacle_clearance: float
     collisions: int
+    uav_collisions: int = 0
     diverged_step: int | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
     wall_time_s: float = 0.0
@@ -147,6 +150,7 @@ class Result:
                 np.inf if summary.min_obstacle_clearance is None else summary.min_obstacle_clearance
             ),
             collisions=summary.collisions,
+            uav_collisions=summary.uav_collisions,
             diverged_step=summary.diverged_step,
             events=summary.events,
             wall_time_s=summary.wall_time_s,
@@ -188,6 +192,7 @@ class _SavedSummary(BaseModel):
     dim: Literal[2, 3]
     min_obstacle_clearance: float | None
     collisions: Annotated[int, Field(ge=0)]
+    uav_collisions: Annotated[int, Field(ge=0)] = 0
     diverged_step: Annotated[int, Field(ge=0)] | None
     events: list[dict[str, Any]]
     wall_time_s: Annotated[float, Field(ge=0)]

@@ -13,8 +13,9 @@ the field.
     an obstacle, see :func:`swarmfield.simulate.guard_steps`), ``record_every`` (keep every
     k-th step in the result).
 ``uavs``
-    ``start`` (``n`` points, UAV 1 the leader) and ``gamma`` (controller gains, one per UAV or one
-    for all).
+    ``start`` (``n`` points, UAV 1 the leader), ``gamma`` (controller gains), ``radius`` (body
+    radii, default 0: points), ``v_max`` and ``a_max`` (speed and acceleration limits, default
+    none); each one value per UAV or one for all.
 ``formation``
     ``goal`` (the leader's target ``X_g1``), ``offsets`` (``D_i`` of eq. 2, leader first and zero)
     and ``edges`` (undirected communication links, 1-based; the graph must be connected).
@@ -84,6 +85,8 @@ def _as_list(value: Any) -> Any:
 
 #: One positive value per UAV, or one value for all (stored as a one-item list).
 PerUAV = Annotated[list[Positive], BeforeValidator(_as_list), Field(min_length=1)]
+#: The same, zero allowed.
+PerUAVNonNegative = Annotated[list[NonNegative], BeforeValidator(_as_list), Field(min_length=1)]
 
 
 class _Section(BaseModel):
@@ -122,6 +125,9 @@ class UAVs(_Section):
 
     start: Annotated[list[Point], Field(min_length=1, max_length=MAX_UAVS)]
     gamma: PerUAV = [1.0]
+    radius: PerUAVNonNegative = [0.0]
+    v_max: PerUAV | None = None
+    a_max: PerUAV | None = None
 
 
 class FormationSpec(_Section):
@@ -230,6 +236,13 @@ class EscapeSpec(_Section):
         return self
 
 
+class SeparationSpec(_Section):
+    """``planner.separation``: repulsion between UAV bodies, :mod:`swarmfield.fields.separation`."""
+
+    radius: Positive
+    gain: Positive
+
+
 class PlannerSpec(_Section):
     """The ``planner`` section; defaults are the paper's section 4.2 values where it gives them."""
 
@@ -246,6 +259,7 @@ class PlannerSpec(_Section):
     polygon_field: Literal["edges", "nearest"] = "edges"
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
     escape: EscapeSpec = Field(default_factory=EscapeSpec)
+    separation: SeparationSpec | None = None
 
     @model_validator(mode="after")
     def _known_planner(self) -> PlannerSpec:
@@ -296,6 +310,16 @@ class Scenario(_Section):
     def gamma(self) -> np.ndarray:
         """``(n,)`` controller gains."""
         return _per_uav(self.uavs.gamma, self.n)
+
+    @cached_property
+    def radius(self) -> np.ndarray:
+        """``(n,)`` body radii (0: the paper's points)."""
+        return _per_uav(self.uavs.radius, self.n)
+
+    def limit(self, name: str) -> np.ndarray | None:
+        """``uavs.v_max`` or ``uavs.a_max`` as ``(n,)``, or ``None`` when unlimited."""
+        value = getattr(self.uavs, name)
+        return None if value is None else _per_uav(value, self.n)
 
     @cached_property
     def formation_model(self) -> Formation:
@@ -434,6 +458,9 @@ def _check(sc: Scenario) -> None:
     same_dim(sc.formation.goal, "formation.goal")
     for name, value in (
         ("uavs.gamma", sc.uavs.gamma),
+        ("uavs.radius", sc.uavs.radius),
+        ("uavs.v_max", sc.uavs.v_max or [0]),
+        ("uavs.a_max", sc.uavs.a_max or [0]),
         ("planner.h", sc.planner.h),
         ("planner.tau", sc.planner.tau),
     ):

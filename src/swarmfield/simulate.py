@@ -3,7 +3,8 @@
 Each step the planner is asked for velocities at the current positions; all UAVs move from the
 same state. The run stops at the first of:
 
-* ``collision``: a UAV is inside an obstacle (signed distance <= 0), or its last step's
+* ``collision``: a UAV's body touches an obstacle (signed distance <= ``uavs.radius``), two
+  bodies overlap (:mod:`swarmfield.collisions`), or a UAV's last step's
   segment passed through one (checked exactly, :meth:`~swarmfield.geometry.World.crossed`, for
   every step long enough to reach an obstacle, so no step tunnels through a thin wall unseen),
   unless ``sim.collision`` is ``record``, in which case entries are counted and the run goes on;
@@ -20,10 +21,12 @@ from collections.abc import Callable
 
 import numpy as np
 
+from swarmfield.collisions import BodyContacts
 from swarmfield.geometry import World
 from swarmfield.planners import make_planner
 from swarmfield.result import Result, Status
 from swarmfield.scenario import Scenario
+from swarmfield.vehicle import Vehicle
 
 #: A UAV farther than this many scene sizes outside the scene's bounding box has blown up.
 BLOWUP_FACTOR = 100.0
@@ -42,7 +45,7 @@ def _scene_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
 
 
 def guard_steps(
-    world: World, X: np.ndarray, dX: np.ndarray, clearance: np.ndarray, level: float
+    world: World, X: np.ndarray, dX: np.ndarray, clearance: np.ndarray, level: float | np.ndarray
 ) -> np.ndarray:
     """Shorten steps so no UAV comes closer than ``level`` to an obstacle on its way.
 
@@ -125,6 +128,9 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     inside_before = np.zeros(n, dtype=bool)
     crossed = np.zeros(n, dtype=bool)
     collisions = 0
+    bodies = BodyContacts(scenario.radius)
+    vehicle = Vehicle(scenario)
+    uav_collisions = 0
     diverged_step = None
     k = 0
     # Overflow and invalid values are not warnings on stderr: a non-finite velocity or
@@ -133,7 +139,10 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         while True:
             t = round(k * sim.dt, 12)
             step = planner.step(t, X)
-            inside = step.clearance <= 0
+            velocity = vehicle.velocity(step.u)
+            inside = step.clearance <= scenario.radius
+            entered, pair = bodies.update(X)
+            uav_collisions += entered
             collisions += int(np.count_nonzero(inside & ~inside_before))
             inside_before = inside
             min_clearance = min(min_clearance, float(step.clearance.min()))
@@ -146,6 +155,9 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                 uav = int(np.argmax(inside | crossed))
                 how = "entered" if inside[uav] else "passed through"
                 status, message = Status.COLLISION, f"UAV {uav + 1} {how} an obstacle by t={t:.6g}"
+            elif pair is not None and sim.collision == "stop":
+                status = Status.COLLISION
+                message = f"UAVs {pair[0] + 1} and {pair[1] + 1} overlap at t={t:.6g}"
             elif deviation < sim.tol:
                 status, message = Status.GOAL_REACHED, f"goal reached at t={t:.6g}"
             elif k >= max_steps:
@@ -153,7 +165,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                     Status.TIMEOUT,
                     f"t_max={sim.t_max:g} reached, deviation {deviation:.3g}",
                 )
-            elif not np.isfinite(step.u).all():
+            elif not np.isfinite(velocity).all():
                 status, message = Status.DIVERGED, f"non-finite velocity at step {k} (t={t:.6g})"
                 diverged_step = k
 
@@ -161,7 +173,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                 for key, value in (
                     ("t", t),
                     ("X", X),
-                    ("u", step.u),
+                    ("u", velocity),
                     ("force", step.force),
                     ("goals", step.goals),
                     ("in_zone", step.in_zone),
@@ -171,12 +183,13 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             if status is not None:
                 break
 
-            dX = sim.dt * step.u
+            dX = sim.dt * velocity
             if sim.max_step is not None:
                 norm = np.linalg.norm(dX, axis=1, keepdims=True)
                 dX *= np.minimum(1.0, sim.max_step / np.maximum(norm, 1e-300))
             if sim.min_clearance is not None:
-                dX = guard_steps(scenario.world, X, dX, step.clearance, sim.min_clearance)
+                level = sim.min_clearance + scenario.radius
+                dX = guard_steps(scenario.world, X, dX, step.clearance, level)
             crossed = _tunnelled(scenario.world, X, dX, step.clearance)
             if crossed.any():  # the segment went inside: its clearance was 0 or less
                 collisions += int(np.count_nonzero(crossed))
@@ -202,6 +215,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         path_length=path,
         min_obstacle_clearance=min_clearance,
         collisions=collisions,
+        uav_collisions=uav_collisions,
         diverged_step=diverged_step,
         events=list(planner.events),
         wall_time_s=time.perf_counter() - wall0,

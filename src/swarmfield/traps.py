@@ -188,6 +188,8 @@ def _run_one(job: tuple[int, int, int, str, tuple[str, ...]]) -> dict[str, Any]:
         "reached": s["reached"],
         "t_end": s["t_end"],
         "collisions": s["collisions"],
+        "uav_collisions": s["uav_collisions"],
+        "min_uav_gap": s["min_uav_gap"],
         "escapes": s["escapes"],
         "escape_failures": s["escape_failures"],
         "leader_path_length": s["path_length"][0],
@@ -262,6 +264,7 @@ def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "reached": len(ok),
                 "success_rate": len(ok) / len(mine),
                 "collisions": sum(r["collisions"] for r in mine),
+                "uav_collisions": sum(r["uav_collisions"] for r in mine),
                 "t_end_median": q(t, 50),
                 "t_end_p90": q(t, 90),
                 "path_median": q(length, 50),
@@ -276,7 +279,13 @@ def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 #: Types of the row fields that can be ``null`` (a run that did not reach the goal has no
 #: path ratios), so every flush of :class:`RunsWriter` has the same schema.
-_NULLABLE = ("path_ratio", "leader_path_ratio", "worst_path_ratio", "min_obstacle_clearance")
+_NULLABLE = (
+    "path_ratio",
+    "leader_path_ratio",
+    "worst_path_ratio",
+    "min_obstacle_clearance",
+    "min_uav_gap",
+)
 
 
 class RunsWriter:

@@ -141,3 +141,22 @@ def test_recorded_motion_never_exceeds_the_vehicle_limits(limits):
     if "a_max" in limits:
         accel = np.linalg.norm(np.diff(r.u[:, 0], axis=0), axis=1) / r.scenario.sim.dt
         assert accel.max() <= 20.0 * (1 + 1e-9) and speed[0] == pytest.approx(0.0, abs=1e-2)
+
+
+def test_a_world_the_overrides_refuse_is_a_row_not_the_end_of_a_batch(tmp_path):
+    import pyarrow.parquet as pq
+
+    from swarmfield.traps import RunsWriter, bench_table, run_bench
+
+    sets = ["uavs.radius=0.15", "sim.t_max=0.01"]
+    rows = list(run_bench(["dsa-aapf"], 6, 0, jobs=1, sets=sets))
+    refused = [r for r in rows if r["status"] == "refused"]
+    assert [r["index"] for r in refused] == [5]  # UAV 5 starts 0.048 from a wall
+    assert "within the body radius 0.15" in refused[0]["refused"]
+    with RunsWriter(tmp_path / "runs.parquet", every=2) as runs:  # a refused row first
+        for row in [refused[0], *rows]:
+            runs.add(row)
+    table = pq.read_table(tmp_path / "runs.parquet")
+    assert table.num_rows == 7 and table.column("status").to_pylist()[0] == "refused"
+    summary = bench_table(rows)[0]
+    assert summary["refused"] == 1 and summary["runs"] == 5

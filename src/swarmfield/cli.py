@@ -549,9 +549,10 @@ def bench_traps(
         return " / ".join("-" if v is None else f"{v:.3g}" for v in values)
 
     for t in bench_table(rows):
+        refused = f", {t['refused']} refused" if t["refused"] else ""
         table.add_row(
             t["planner"],
-            f"{t['reached']}/{t['runs']} ({100 * t['success_rate']:.1f} %)",
+            f"{t['reached']}/{t['runs']} ({100 * t['success_rate']:.1f} %){refused}",
             str(t["collisions"]),
             str(t["uav_collisions"]),
             fmt(t["t_end_median"], t["t_end_p90"]),
@@ -562,7 +563,17 @@ def bench_traps(
     if not quiet:
         console.print(table)
         for name in names:
-            failed = [r["index"] for r in rows if r["planner"] == name and not r["reached"]]
+            refusals = [r for r in rows if r["planner"] == name and r["status"] == "refused"]
+            if refusals:
+                console.print(
+                    f"{name}: {len(refusals)} worlds refused by the overrides, e.g. "
+                    f"{escape(refusals[0]['refused'])}"
+                )
+            failed = [
+                r["index"]
+                for r in rows
+                if r["planner"] == name and not r["reached"] and r["status"] != "refused"
+            ]
             if failed:
                 shown = ", ".join(map(str, failed[:40])) + (" ..." if len(failed) > 40 else "")
                 console.print(

@@ -168,6 +168,7 @@ class Escape:
         )
         self.deflected = deflected
         sc = planner.scenario
+        self.path_clearance = settings.clearance + float(sc.radius.max())
         n, d = sc.n, sc.dim
         self.dt = sc.sim.dt
         self.detector = StallDetector(n, d, max(2, round(settings.window / self.dt)))
@@ -302,8 +303,9 @@ class Escape:
         return self._random_directions(idx.size, X.shape[1]), np.zeros(idx.size)
 
     def _path_clear(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """Whether the straight paths stay ``clearance`` away from every obstacle."""
-        return self.planner.world.segments_clear(start, end, self.s.clearance)
+        """Whether the straight paths stay ``clearance`` (plus the largest body radius) away
+        from every obstacle."""
+        return self.planner.world.segments_clear(start, end, self.path_clearance)
 
     def _deflectable(self, f_att: np.ndarray, f_rep: np.ndarray) -> np.ndarray:
         """The deflected rule's precondition ``theta_c > pi / c`` (section 3.3)."""
@@ -433,13 +435,18 @@ class Escape:
         self.iterations[idx] += 1
         self.temperature[idx] *= s.beta
 
-    def _fly(self, X: np.ndarray, idx: np.ndarray, repulsion: np.ndarray) -> np.ndarray:
+    def _fly(
+        self, X: np.ndarray, idx: np.ndarray, repulsion: np.ndarray, others: np.ndarray | None
+    ) -> np.ndarray:
         """Velocities of the escaping UAVs: the controller applied to ``F_e`` (eq. 23), plus
-        the local repulsion with ``with_repulsion``; a heading into a wall slides along it."""
+        the local repulsion with ``with_repulsion`` and the separation from the other UAVs;
+        a heading into a wall slides along it."""
         heading, _ = self._steer(X[idx], self.heading[idx])
         force = self.magnitude[idx, None] * heading
         if self.s.with_repulsion:
             force = force + repulsion[idx]
+        if others is not None:
+            force = force + others[idx]
         return self.planner.controller(force, self.planner.gamma[idx])
 
     def _finish(self, t: float, idx: np.ndarray, outcome: str) -> None:
@@ -456,8 +463,12 @@ class Escape:
         self.detector.forget(idx)
         self.planner.restart_smoothing(idx)
 
-    def update(self, t: float, X: np.ndarray, field: Field, u: np.ndarray) -> np.ndarray:
-        """Velocities with the escaping UAVs' rows replaced by their escape flight."""
+    def update(
+        self, t: float, X: np.ndarray, field: Field, u: np.ndarray, others: np.ndarray | None
+    ) -> np.ndarray:
+        """Velocities with the escaping UAVs' rows replaced by their escape flight; ``others``
+        is the separation force from the other UAVs (``None`` without separation), which an
+        escaping UAV keeps obeying."""
         s = self.s
         with np.errstate(invalid="ignore"):  # nan until the window has filled
             stalled = self.detector.push(X) < s.stall_distance
@@ -505,7 +516,7 @@ class Escape:
                 self._iterate(X, due)
                 due = due[self.flown[due] >= s.step * self.iterations[due]]
         u = u.copy()
-        u[idx] = self._fly(X, idx, field.repulsion)
+        u[idx] = self._fly(X, idx, field.repulsion, others)
         return u
 
 

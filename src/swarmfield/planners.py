@@ -142,14 +142,14 @@ class Planner(ABC):
         field = self.evaluate(X)
         resultant = field.attraction + field.repulsion
         sep = self.params.separation
+        others = None
         if sep is not None:
-            resultant = resultant + separation.separation(
-                X, self.scenario.radius, sep.radius, sep.gain
-            )
+            others = separation.separation(X, self.scenario.radius, sep.radius, sep.gain)
+            resultant = resultant + others
         force = self.smooth(resultant)
         u = self.controller(force, self.gamma)
         if self.escape is not None:
-            u = self.escape.update(t, X, field, u)
+            u = self.escape.update(t, X, field, u, others)
         return Step(u, force, field.goals, field.contacts.clearance, field.in_zone)
 
 

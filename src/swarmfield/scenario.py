@@ -545,24 +545,32 @@ def _check_corners(v: np.ndarray, where: str) -> None:
 
 
 def _check_outside_obstacles(sc: Scenario) -> None:
+    """Every start, the goal and every final slot clear of the obstacles by the UAV's body
+    radius (0: outside)."""
     world = sc.world
     if world.n_obstacles == 0:
         return
-    f = sc.formation_model
-    named = [(f"uavs.start[{i}] (UAV {i + 1})", p) for i, p in enumerate(sc.start)]
-    named.append(("formation.goal", f.goal))
+    f, radius = sc.formation_model, sc.radius
+    named = [(f"uavs.start[{i}] (UAV {i + 1})", p, radius[i]) for i, p in enumerate(sc.start)]
+    named.append(("formation.goal", f.goal, radius[0]))
     named += [
         (
             f"formation.offsets[{i}]: UAV {i + 1}'s final slot X_g1 - D_{i + 1}",
             f.goal - f.offsets[i],
+            radius[i],
         )
         for i in range(1, sc.n)
     ]
-    dist = world.signed_distance(np.array([p for _, p in named]))
-    for (where, point), row in zip(named, dist, strict=True):
+    dist = world.signed_distance(np.array([p for _, p, _ in named]))
+    for (where, point, r), row in zip(named, dist, strict=True):
         j = int(np.argmin(row))
         if row[j] <= 0:
             raise ScenarioError(f"{where}: {point.tolist()} is inside obstacles[{j}]")
+        if row[j] <= r:
+            raise ScenarioError(
+                f"{where}: {point.tolist()} is {row[j]:.3g} from obstacles[{j}], within the "
+                f"body radius {r:g} (uavs.radius)"
+            )
 
 
 def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:

@@ -174,16 +174,21 @@ def trap_world(seed: int, index: int, n_uavs: int = 5) -> tuple[TrapSpec, dict[s
 
 
 def _run_one(job: tuple[int, int, int, str, tuple[str, ...]]) -> dict[str, Any]:
+    """One run's row; a world the overrides make invalid (a body radius larger than a start's
+    clearance, say) is a row with status ``refused`` and the reason, not the end of a batch."""
     seed, index, n_uavs, planner, sets = job
     spec, data = trap_world(seed, index, n_uavs)
     overrides = [*sets, f"planner.name={planner}"]
-    result = simulate(scenario_from_dict(apply_overrides(data, overrides), source=spec_name(spec)))
-    s = result.summary()
+    head = {**asdict(spec), "seed": seed, "planner": planner}
+    try:
+        scenario = scenario_from_dict(apply_overrides(data, overrides), source=spec_name(spec))
+    except ScenarioError as err:
+        return {**head, "status": "refused", "reached": False, "refused": str(err)}
+    s = simulate(scenario).summary()
     ratios = s["path_ratio"]
     return {
-        **asdict(spec),
-        "seed": seed,
-        "planner": planner,
+        **head,
+        "refused": None,
         "status": s["status"],
         "reached": s["reached"],
         "t_end": s["t_end"],
@@ -242,12 +247,14 @@ def _ignore_interrupts() -> None:
 
 
 def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per planner: success rate, collisions, and over the runs that reached the goal the median
+    """Per planner: success rate (of the worlds not refused), collisions, and over the runs that
+    reached the goal the median
     and 90th percentile of ``t_end``, the leader's path length and ``path_ratio``, and the
     median of the worst UAV's ``path_ratio``."""
     out = []
     for planner in dict.fromkeys(r["planner"] for r in rows):
-        mine = [r for r in rows if r["planner"] == planner]
+        every = [r for r in rows if r["planner"] == planner]
+        mine = [r for r in every if r["status"] != "refused"]
         ok = [r for r in mine if r["reached"]]
         t = np.array([r["t_end"] for r in ok])
         length = np.array([r["leader_path_length"] for r in ok])
@@ -261,8 +268,9 @@ def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             {
                 "planner": planner,
                 "runs": len(mine),
+                "refused": len(every) - len(mine),
                 "reached": len(ok),
-                "success_rate": len(ok) / len(mine),
+                "success_rate": len(ok) / len(mine) if mine else 0.0,
                 "collisions": sum(r["collisions"] for r in mine),
                 "uav_collisions": sum(r["uav_collisions"] for r in mine),
                 "t_end_median": q(t, 50),
@@ -278,14 +286,23 @@ def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 #: Types of the row fields that can be ``null`` (a run that did not reach the goal has no
-#: path ratios), so every flush of :class:`RunsWriter` has the same schema.
-_NULLABLE = (
-    "path_ratio",
-    "leader_path_ratio",
-    "worst_path_ratio",
-    "min_obstacle_clearance",
-    "min_uav_gap",
-)
+#: path ratios; a refused world has no results), so every flush of :class:`RunsWriter` has the
+#: same schema whatever row comes first.
+_NULLABLE = {
+    "refused": "string",
+    "path_ratio": "list",
+    "t_end": "double",
+    "collisions": "int64",
+    "uav_collisions": "int64",
+    "escapes": "int64",
+    "escape_failures": "int64",
+    "leader_path_length": "double",
+    "leader_path_ratio": "double",
+    "worst_path_ratio": "double",
+    "min_obstacle_clearance": "double",
+    "min_uav_gap": "double",
+    "wall_time_s": "double",
+}
 
 
 class RunsWriter:
@@ -318,10 +335,17 @@ class RunsWriter:
         if not self.rows:
             return
         if self._writer is None:
-            schema = pa.Table.from_pylist(self.rows[:1]).schema
-            for name in _NULLABLE:
-                typed = pa.list_(pa.float64()) if name == "path_ratio" else pa.float64()
-                schema = schema.set(schema.get_field_index(name), pa.field(name, typed))
+            kinds = {
+                name: pa.list_(pa.float64()) if kind == "list" else pa.type_for_alias(kind)
+                for name, kind in _NULLABLE.items()
+            }
+            schema = pa.schema(
+                [
+                    pa.field(name, kinds.get(name) or pa.array([value]).type)
+                    for name, value in self.rows[0].items()
+                ]
+                + [pa.field(name, kind) for name, kind in kinds.items() if name not in self.rows[0]]
+            )
             self._writer = pq.ParquetWriter(self.path, schema)
         self._writer.write_table(pa.Table.from_pylist(self.rows, schema=self._writer.schema))
         self.written += len(self.rows)

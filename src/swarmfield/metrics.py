@@ -81,6 +81,35 @@ def reformation_time(result: Result, tolerance: float = SLOT_TOLERANCE) -> float
     return float(result.t[last + 1 + closed[0]] - result.t[last + 1])
 
 
+def formation_error(
+    X: np.ndarray, goals: np.ndarray, in_zone: np.ndarray
+) -> tuple[float | None, float | None]:
+    """RMS and max of the followers' ``||X_i - X_gi||`` (their distance from their slots
+    ``X_1 - D_i``) over the recorded frames after the last one in which any UAV was inside an
+    obstacle's influence zone (all frames if none ever was).
+
+    ``(None, None)`` for a single UAV or when a UAV is still in a zone at the end. The leader
+    is left out: its ``X_g1`` is the goal, not a place in the formation.
+    """
+    if X.shape[1] < 2:
+        return None, None
+    busy = np.flatnonzero(in_zone.any(axis=1))
+    first = 0 if busy.size == 0 else int(busy[-1]) + 1
+    if first >= X.shape[0]:
+        return None, None
+    error = np.linalg.norm(X[first:, 1:] - goals[first:, 1:], axis=-1)
+    return float(np.sqrt(np.mean(error**2))), float(error.max())
+
+
+def connectivity(X: np.ndarray, edges: np.ndarray, comm_range: float | None) -> float | None:
+    """Fraction of the recorded frames in which every link of the graph is no longer than
+    ``comm_range``; ``None`` without a range or without links."""
+    if comm_range is None or edges.shape[0] == 0:
+        return None
+    length = np.linalg.norm(X[:, edges[:, 0]] - X[:, edges[:, 1]], axis=-1)
+    return float(np.mean((length <= comm_range).all(axis=1)))
+
+
 def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
     """Each UAV's path length over the shortest obstacle-free path from its start to its final
     slot ``X_g1 - D_i`` (:func:`swarmfield.paths.shortest_paths`); 1 is a perfect path.
@@ -115,6 +144,7 @@ def summary(result: Result) -> dict[str, Any]:
     clearance = result.min_obstacle_clearance
     escapes, failures = escape_counts(result.events)
     ratios, ratio_note = path_ratios(result)
+    error_rms, error_max = formation_error(result.X, result.goals, result.in_zone)
     return {
         "scenario": sc.name,
         "status": result.status.value,
@@ -140,6 +170,9 @@ def summary(result: Result) -> dict[str, Any]:
         "path_ratio": ratios,
         "path_ratio_note": ratio_note,
         "reformation_time": reformation_time(result),
+        "formation_error_rms": error_rms,
+        "formation_error_max": error_max,
+        "connectivity": connectivity(result.X, sc.formation_model.edges, sc.formation.comm_range),
         "escapes": escapes,
         "escape_failures": failures,
         "diverged_step": result.diverged_step,

@@ -17,8 +17,9 @@ the field.
     radii, default 0: points), ``v_max`` and ``a_max`` (speed and acceleration limits, default
     none); each one value per UAV or one for all.
 ``formation``
-    ``goal`` (the leader's target ``X_g1``), ``offsets`` (``D_i`` of eq. 2, leader first and zero)
-    and ``edges`` (undirected communication links, 1-based; the graph must be connected).
+    ``goal`` (the leader's target ``X_g1``), ``offsets`` (``D_i`` of eq. 2, leader first and zero),
+    ``edges`` (undirected communication links, 1-based; the graph must be connected) and
+    ``comm_range`` (optional: the distance over which a link works, for the connectivity metric).
 ``obstacles``
     A list of ``{circle: {center, radius}}`` (``sphere`` is the same shape, for 3D readers),
     ``{box: {min, max}}`` (axis-aligned rectangle or box) and ``{polygon: {vertices}}`` (2D,
@@ -136,6 +137,7 @@ class FormationSpec(_Section):
     goal: Point
     offsets: list[Point] | None = None
     edges: list[Annotated[list[int], Field(min_length=2, max_length=2)]] = []
+    comm_range: Positive | None = None
 
 
 class CircleSpec(_Section):

@@ -46,6 +46,9 @@ from swarmfield.result import Result
 from swarmfield.scenario import load_scenario
 from swarmfield.simulate import simulate
 
+#: What Ctrl-C prints outside a batch (a batch says what it kept).
+INTERRUPTED = "interrupted: nothing was written"
+
 
 class _OneLineErrors(typer.core.TyperGroup):
     """The command group: a usage error (unknown option, value out of range, missing
@@ -65,7 +68,7 @@ class _OneLineErrors(typer.core.TyperGroup):
             typer.echo(f"error: {message}{where}", err=True)
             sys.exit(err.exit_code)
         except typer.Abort:
-            typer.echo("interrupted: nothing was written", err=True)
+            typer.echo(INTERRUPTED, err=True)
             sys.exit(130)
         sys.exit(code if isinstance(code, int) else 0)
 
@@ -109,7 +112,7 @@ def _guarded(command: Command) -> Command:
             typer.echo(f"error: {err}", err=True)
             raise typer.Exit(2) from None
         except KeyboardInterrupt:
-            typer.echo("interrupted: nothing was written", err=True)
+            typer.echo(INTERRUPTED, err=True)
             raise typer.Exit(130) from None
         except BrokenPipeError:
             _reader_gone()

@@ -26,7 +26,7 @@ from swarmfield.geometry import World
 from swarmfield.planners import make_planner
 from swarmfield.result import Result, Status
 from swarmfield.scenario import Scenario
-from swarmfield.vehicle import Vehicle
+from swarmfield.vehicle import Vehicle, limit_norm
 
 #: A UAV farther than this many scene sizes outside the scene's bounding box has blown up.
 BLOWUP_FACTOR = 100.0
@@ -185,8 +185,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
 
             dX = sim.dt * velocity
             if sim.max_step is not None:
-                norm = np.linalg.norm(dX, axis=1, keepdims=True)
-                dX *= np.minimum(1.0, sim.max_step / np.maximum(norm, 1e-300))
+                dX = limit_norm(dX, np.full(n, sim.max_step))
             if sim.min_clearance is not None:
                 level = sim.min_clearance + scenario.radius
                 dX = guard_steps(scenario.world, X, dX, step.clearance, level)

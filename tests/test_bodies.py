@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import PAPER_41, SCENARIOS, single_uav
+from swarmfield.errors import ScenarioError
 from swarmfield.fields.separation import pairs_within, separation, separation_potential
 from swarmfield.result import Status
 from swarmfield.scenario import load_scenario, scenario_from_dict
@@ -89,6 +90,20 @@ def test_bodies_that_cross_are_counted_and_stop_the_run_when_asked():
     assert s["min_uav_gap"] == pytest.approx(s["min_uav_distance"] - 0.6)
     stop = simulate(_crossing(collision="stop"))
     assert stop.status is Status.COLLISION and "UAVs 1 and 2 overlap" in stop.message
+
+
+def test_overlapping_starts_are_refused_before_the_run():
+    data = _crossing().model_dump()
+    data["uavs"]["start"] = [[0.0, 0.0], [0.5, 0.1]]
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(data)
+    assert str(err.value) == (
+        "scenario: uavs.start[1] (UAV 2): 0.51 from UAV 1's start, closer than their body radii "
+        "0.3 + 0.3 (uavs.radius); the bodies overlap"
+    )
+    data["uavs"]["radius"] = [0.0]  # points may share a start (4.3's paper starts do)
+    data["uavs"]["start"] = [[0.0, 0.0], [0.0, 0.0]]
+    scenario_from_dict(data)
 
 
 def test_separation_keeps_the_bodies_apart_and_the_goal_is_still_reached():

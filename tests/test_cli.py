@@ -184,3 +184,33 @@ def test_reproduce_out_writes_figures_and_a_report(tmp_path):
     assert "0.131" in report and "](complex-sat/trajectory.png)" in report
     assert (tmp_path / "complex-sat" / "trajectory.png").exists()
     assert (tmp_path / "complex-sat" / "deviation.png").exists()
+
+
+def test_compare_flies_every_world_and_writes_the_table(tmp_path):
+    import pyarrow.parquet as pq
+
+    pytest.importorskip("pyrvo", reason="the orca variant needs the peers extra (pyrvo)")
+    out = tmp_path / "cmp"
+    args = ["compare", "--traps", "1", "--variants", "dsa-aapf,dsa-aapf+sep,orca"]
+    res = runner.invoke(app, [*args, "--jobs", "1", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = pq.read_table(out / "runs.parquet").to_pylist()
+    assert {(r["world"], r["variant"]) for r in rows} == {
+        (w, v)
+        for w in ("open", "crossing", "moving", "traps")
+        for v in ("dsa-aapf", "dsa-aapf+sep", "orca")
+    }
+    by = {(r["world"], r["variant"]): r for r in rows}
+    # Separation is what separates the variants on the crossing: without it two bodies meet.
+    assert by["crossing", "dsa-aapf"]["uav_collisions"] >= 1
+    assert by["crossing", "dsa-aapf+sep"]["reached"] and by["crossing", "orca"]["reached"]
+    table = (out / "table.md").read_text().splitlines()
+    assert table[0].startswith("| world | variant | reached |") and len(table) == 2 + 12
+    assert any(line.startswith("| crossing | dsa-aapf+sep | 1/1 | 0 | 0 |") for line in table)
+    again = runner.invoke(app, [*args, "--out", str(out)])
+    assert again.exit_code == 2 and "--force" in again.output
+
+
+def test_compare_rejects_unknown_variants():
+    res = runner.invoke(app, ["compare", "--variants", "dsa-aapf,rvo"])
+    assert res.exit_code == 2 and "unknown ['rvo']" in res.output

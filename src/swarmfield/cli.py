@@ -15,7 +15,7 @@ import functools
 import os
 import shutil
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -314,6 +314,11 @@ def field(
     sc = load_scenario(scenario, list(overrides or []))
     if sc.dim != 2:
         raise OptionError(f"{scenario}: field maps are 2D; this scenario is {sc.dim}D")
+    if sc.planner.name == "orca":
+        raise OptionError(
+            f"{scenario}: planner orca has no potential field to map; map it with "
+            "--set planner.name=dsa-aapf (or any field planner)"
+        )
     from swarmfield.plot import field_map, save_figure
 
     fig, handles = field_map(sc, resolution=resolution)
@@ -497,7 +502,7 @@ def bench_traps(
 
     Ctrl-C stops the batch within a second and keeps every finished run (in --out).
     """
-    from swarmfield.traps import RunsWriter, bench_table, check_overrides, run_bench
+    from swarmfield.traps import bench_table, check_overrides, run_bench
 
     names = [p.strip() for p in planners.split(",") if p.strip()]
     unknown = [p for p in names if p not in PLANNERS]
@@ -509,60 +514,13 @@ def bench_traps(
     check_overrides(sets, uavs)
     if out is not None:
         check_target(out, force)
-    rows: list[dict[str, Any]] = []
     total = count * len(names)
     marker = {"kind": "bench", "planners": names, "worlds": count, "seed": seed}
-    interrupted = False
-    folder_context = contextlib.nullcontext(None) if out is None else staged(out, force, marker)
-    with folder_context as folder:
-        writer = contextlib.nullcontext(None) if folder is None else RunsWriter(folder / RUNS)
-        batch = run_bench(names, count, seed, n_uavs=uavs, jobs=jobs, sets=sets)
-        with (
-            writer as runs_file,
-            _progress("trap runs", quiet) as progress,
-            contextlib.closing(batch),
-        ):
-            task = progress.add_task("runs", total=total)
-            try:
-                for row in batch:
-                    rows.append(row)
-                    if runs_file is not None:
-                        runs_file.add(row)
-                    progress.advance(task)
-            except KeyboardInterrupt:
-                if not rows:
-                    raise
-                interrupted = True
-        marker.update(complete=not interrupted, runs=len(rows))
+    batch = run_bench(names, count, seed, n_uavs=uavs, jobs=jobs, sets=sets)
+    rows, interrupted = _collect(batch, total, "trap runs", out, force, marker, quiet)
     done = f"interrupted: {len(rows)} of {total} runs, " if interrupted else ""
-    table = Table(title=f"{done}{count} trap worlds, seed {seed}, {uavs} UAVs (median / p90)")
-    for col in (
-        "planner",
-        "reached",
-        "collisions",
-        "UAV collisions",
-        "t_end (s)",
-        "leader path",
-        "leader path ratio",
-        "worst UAV's ratio",
-    ):
-        table.add_column(col, justify="left" if col == "planner" else "right", no_wrap=True)
-
-    def fmt(*values: float | None) -> str:
-        return " / ".join("-" if v is None else f"{v:.3g}" for v in values)
-
-    for t in bench_table(rows):
-        refused = f", {t['refused']} refused" if t["refused"] else ""
-        table.add_row(
-            t["planner"],
-            f"{t['reached']}/{t['runs']} ({100 * t['success_rate']:.1f} %){refused}",
-            str(t["collisions"]),
-            str(t["uav_collisions"]),
-            fmt(t["t_end_median"], t["t_end_p90"]),
-            fmt(t["path_median"], t["path_p90"]),
-            fmt(t["ratio_median"], t["ratio_p90"]),
-            fmt(t["worst_ratio_median"]),
-        )
+    title = f"{done}{count} trap worlds, seed {seed}, {uavs} UAVs (median / p90)"
+    table = _runs_table(title, bench_table(rows), ("planner",))
     if not quiet:
         console.print(table)
         for name in names:
@@ -583,12 +541,169 @@ def bench_traps(
                     f"{name} did not reach the goal in worlds {shown} "
                     f"(swarmfield bench world {seed} INDEX writes one as a scenario)"
                 )
+    _finish(out, rows, total, interrupted, quiet)
+
+
+def _collect(
+    batch: Iterator[dict[str, Any]],
+    total: int,
+    label: str,
+    out: Path | None,
+    force: bool,
+    marker: dict[str, Any],
+    quiet: bool,
+    extra: Callable[[Path, list[dict[str, Any]]], None] | None = None,
+) -> tuple[list[dict[str, Any]], bool]:
+    """Rows of a batch of runs with a progress bar, written as they come to ``out/runs.parquet``
+    (a staged folder: complete or absent); Ctrl-C stops it and keeps the finished rows.
+    ``extra(folder, rows)`` adds files to a finished batch's folder before it is published.
+    Returns the rows and whether the batch was interrupted."""
+    from swarmfield.traps import RunsWriter
+
+    rows: list[dict[str, Any]] = []
+    interrupted = False
+    folder_context = contextlib.nullcontext(None) if out is None else staged(out, force, marker)
+    with folder_context as folder:
+        writer = contextlib.nullcontext(None) if folder is None else RunsWriter(folder / RUNS)
+        with (
+            writer as runs_file,
+            _progress(label, quiet) as progress,
+            contextlib.closing(batch),
+        ):
+            task = progress.add_task("runs", total=total)
+            try:
+                for row in batch:
+                    rows.append(row)
+                    if runs_file is not None:
+                        runs_file.add(row)
+                    progress.advance(task)
+            except KeyboardInterrupt:
+                if not rows:
+                    raise
+                interrupted = True
+        if folder is not None and extra is not None and not interrupted:
+            extra(folder, rows)
+        marker.update(complete=not interrupted, runs=len(rows))
+    return rows, interrupted
+
+
+def _runs_table(title: str, summary: list[dict[str, Any]], by: tuple[str, ...]) -> Table:
+    """The per-group figures of :func:`swarmfield.traps.bench_table` as a rich table."""
+    table = Table(title=title)
+    for col in (
+        *by,
+        "reached",
+        "collisions",
+        "UAV collisions",
+        "t_end (s)",
+        "leader path",
+        "leader path ratio",
+        "worst UAV's ratio",
+    ):
+        table.add_column(col, justify="left" if col in by else "right", no_wrap=True)
+
+    def fmt(*values: float | None) -> str:
+        return " / ".join("-" if v is None else f"{v:.3g}" for v in values)
+
+    for t in summary:
+        refused = f", {t['refused']} refused" if t["refused"] else ""
+        table.add_row(
+            *(str(t[c]) for c in by),
+            f"{t['reached']}/{t['runs']} ({100 * t['success_rate']:.1f} %){refused}",
+            str(t["collisions"]),
+            str(t["uav_collisions"]),
+            fmt(t["t_end_median"], t["t_end_p90"]),
+            fmt(t["path_median"], t["path_p90"]),
+            fmt(t["ratio_median"], t["ratio_p90"]),
+            fmt(t["worst_ratio_median"]),
+        )
+    return table
+
+
+def _finish(
+    out: Path | None, rows: list[dict[str, Any]], total: int, interrupted: bool, quiet: bool
+) -> None:
+    """Say where the rows went; an interrupted batch exits 130."""
     if out is not None and (interrupted or not quiet):
         console.print(f"wrote {escape(str(out / RUNS))} ({len(rows)} rows)")
     if interrupted:
         kept = "kept in --out" if out is not None else "not saved (no --out)"
         typer.echo(f"interrupted after {len(rows)} of {total} runs; finished rows {kept}", err=True)
         raise typer.Exit(130)
+
+
+@_command("compare")
+def compare(
+    traps: Annotated[
+        int, typer.Option("--traps", min=0, help="How many generated trap worlds.")
+    ] = 20,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the trap worlds.")] = 0,
+    variants: Annotated[
+        str | None,
+        typer.Option("--variants", help="Comma-separated variants (default: all)."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Folder for runs.parquet and table.md."),
+    ] = None,
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
+    ] = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Fly apf, aapf, dsa-aapf (with and without separation) and orca on an open field, a
+    crossing, a moving obstacle and generated traps, and tabulate them side by side.
+
+    Ctrl-C stops the batch within a second and keeps every finished run (in --out).
+    """
+    from swarmfield.compare import VARIANTS, run_compare
+    from swarmfield.traps import bench_table
+
+    names = list(VARIANTS) if variants is None else [v.strip() for v in variants.split(",")]
+    unknown = [v for v in names if v not in VARIANTS]
+    if unknown or not names:
+        raise OptionError(
+            f"--variants: unknown {unknown or 'empty list'}, expected names from {list(VARIANTS)}"
+        )
+    if out is not None:
+        check_target(out, force)
+    total = (3 + traps) * len(names)
+    marker = {"kind": "compare", "variants": names, "traps": traps, "seed": seed}
+    by = ("world", "variant")
+
+    def table_md(folder: Path, rows: list[dict[str, Any]]) -> None:
+        (folder / "table.md").write_text(_markdown(bench_table(rows, by)), encoding="utf-8")
+
+    batch = run_compare(traps, seed, jobs, names)
+    rows, interrupted = _collect(
+        batch, total, "comparison runs", out, force, marker, quiet, table_md
+    )
+    done = f"interrupted: {len(rows)} of {total} runs; " if interrupted else ""
+    title = f"{done}shipped worlds and {traps} trap worlds of seed {seed} (median / p90)"
+    if not quiet:
+        console.print(_runs_table(title, bench_table(rows, by), by))
+    _finish(out, rows, total, interrupted, quiet)
+
+
+def _markdown(summary: list[dict[str, Any]]) -> str:
+    """The comparison as a Markdown table (for a README or a report)."""
+
+    def f(v: float | None) -> str:
+        return "-" if v is None else f"{v:.3g}"
+
+    lines = [
+        "| world | variant | reached | obstacle collisions | UAV collisions | t_end median (s) "
+        "| leader path ratio | worst UAV's ratio |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for t in summary:
+        lines.append(
+            f"| {t['world']} | {t['variant']} | {t['reached']}/{t['runs']} | {t['collisions']} "
+            f"| {t['uav_collisions']} | {f(t['t_end_median'])} | {f(t['ratio_median'])} "
+            f"| {f(t['worst_ratio_median'])} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 @_command("world", group=bench_app)

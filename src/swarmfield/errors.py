@@ -40,3 +40,7 @@ class RunFolderError(SwarmfieldError):
 
 class OutputError(SwarmfieldError):
     """An output location cannot be written, or holds something that must not be replaced."""
+
+
+class MissingExtraError(SwarmfieldError, ImportError):
+    """An optional package the request needs is not installed; the message names the extra."""

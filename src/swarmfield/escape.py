@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from swarmfield.planners import Field, Planner
+    from swarmfield.planners import Field, FieldPlanner
     from swarmfield.scenario import EscapeSpec
 
 #: Rotation cap (degrees) used where the paper's interval ``(0, theta_c - pi/c]`` is empty
@@ -141,7 +141,7 @@ class StallDetector:
 
 
 class Escape:
-    """Escape state of every UAV of one run, driven by a planner's :meth:`~Planner.step`.
+    """Escape state of every UAV of one run, driven by a planner's :meth:`~FieldPlanner.step`.
 
     An escaping UAV flies: its velocity is the scenario's controller (eq. 19) applied to the
     escape force ``F_e`` (plus the local repulsion with ``with_repulsion``), so it keeps the
@@ -159,7 +159,7 @@ class Escape:
         ``True`` for the deflected escape of eqs. 22-23, ``False`` for plain SA.
     """
 
-    def __init__(self, planner: Planner, settings: EscapeSpec, deflected: bool) -> None:
+    def __init__(self, planner: FieldPlanner, settings: EscapeSpec, deflected: bool) -> None:
         self.planner = planner
         self.s = settings
         self.theta0 = np.radians(settings.theta0)
@@ -314,7 +314,7 @@ class Escape:
     def _look_ahead(
         self, X: np.ndarray, goals: np.ndarray, uavs: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Follow each UAV's own field (:meth:`Planner.own_field`) ahead of it in steps of
+        """Follow each UAV's own field (:meth:`FieldPlanner.own_field`) ahead of it in steps of
         ``step``, up to ``lookahead`` units; a UAV is heading into a trap when its path stalls
         (moves less than a step over four) inside a zone, away from its target, where the
         escape rule applies. A path that reaches its target or leaves every zone is clear.

@@ -8,7 +8,9 @@ into :class:`Contacts`, the UAV-obstacle pairs within an influence radius, which
 potential fields need.
 
 Shapes group several obstacles when that vectorizes (``Circles`` holds every circle or sphere of a
-scenario); obstacles are numbered globally in scenario order.
+scenario); obstacles are numbered globally in scenario order. A world whose obstacles move
+(:mod:`swarmfield.motion`) answers for ``t = 0`` and gives a still world for any other time with
+:meth:`World.at`.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ import numpy as np
 from shapely.geometry import Point as ShapelyPoint
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.geometry import box as shapely_box
+
+from swarmfield.motion import Motion
 
 #: Smallest advance of :meth:`World.segments_clear`, as a fraction of the clearance asked for.
 SEGMENT_LEAST_ADVANCE = 0.25
@@ -45,6 +49,8 @@ class Shape(Protocol):
        that contains the grown shape (for shortest-path estimates, :mod:`swarmfield.paths`).
     7. ``crossed(start, end)``: ``(p, count)``, whether each straight segment ``start -> end``
        (``(p, d)`` each) meets each obstacle (closed sets: touching counts), exactly.
+    8. ``moved(offset)``: the same shape with obstacle ``j`` translated by ``offset[j]``
+       (``(count, d)``), for moving obstacles.
     """
 
     dim: int
@@ -61,6 +67,8 @@ class Shape(Protocol):
     def outlines(self, margin: float) -> list[ShapelyPolygon]: ...
 
     def crossed(self, start: np.ndarray, end: np.ndarray) -> np.ndarray: ...
+
+    def moved(self, offset: np.ndarray) -> Shape: ...
 
 
 Elements = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -103,6 +111,9 @@ class Circles:
     def normal(self, X: np.ndarray, which: np.ndarray) -> np.ndarray:
         v = X - self.centers[which]
         return _unit(v, np.linalg.norm(v, axis=1))
+
+    def moved(self, offset: np.ndarray) -> Circles:
+        return Circles(self.centers + offset, self.radii)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         r = self.radii[:, None]
@@ -174,6 +185,9 @@ class Boxes:
             g[np.arange(g.shape[0]), axis] = side[inner, axis]
             grad[inner] = g
         return grad
+
+    def moved(self, offset: np.ndarray) -> Boxes:
+        return Boxes(self.lows + offset, self.highs + offset)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self.lows.min(axis=0), self.highs.max(axis=0)
@@ -277,6 +291,9 @@ class Polygon:
         sign = np.where(self._inside(X), -1.0, 1.0)
         return sign[:, None] * _unit(X - foot, dist)
 
+    def moved(self, offset: np.ndarray) -> Polygon:
+        return Polygon(self.vertices + offset[0], self.field)
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self.vertices.min(axis=0), self.vertices.max(axis=0)
 
@@ -342,20 +359,65 @@ class Contacts:
 class World:
     """The obstacles of a scenario.
 
+    Every query answers for the obstacles where they are at ``t = 0``; a world with moving
+    obstacles gives its state at any other time with :meth:`at`.
+
     Parameters
     ----------
     shapes
-        Shapes in scenario order; all of dimension ``dim``.
+        Shapes in scenario order, placed as at ``t = 0``; all of dimension ``dim``.
     dim
         Space dimension, 2 or 3.
+    motion
+        How the obstacles move (:mod:`swarmfield.motion`); ``None`` when none does.
     """
 
-    def __init__(self, shapes: Sequence[Shape], dim: int) -> None:
+    def __init__(self, shapes: Sequence[Shape], dim: int, motion: Motion | None = None) -> None:
         self.shapes = list(shapes)
         self.dim = dim
+        self.motion = motion
         counts = [s.count for s in self.shapes]
         self.offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
         self.n_obstacles = int(self.offsets[-1])
+        self._snapshots: dict[float, World] = {}
+
+    @property
+    def moving(self) -> bool:
+        """Whether some obstacle moves."""
+        return self.motion is not None
+
+    def at(self, t: float) -> World:
+        """The obstacles where they are at time ``t``, as a world that does not move (this
+        world itself when nothing moves). The last two times asked for are remembered, which
+        is all the simulation loop needs (the step's start and its end)."""
+        if self.motion is None:
+            return self
+        snapshot = self._snapshots.get(t)
+        if snapshot is None:
+            snapshot = self.translated(self.motion.displacement(t))
+            if len(self._snapshots) >= 2:
+                self._snapshots.pop(next(iter(self._snapshots)))
+            self._snapshots[t] = snapshot
+        return snapshot
+
+    def translated(self, offset: np.ndarray) -> World:
+        """A world that does not move, with obstacle ``j`` translated by ``offset[j]``
+        (``(m, d)``)."""
+        return World(
+            [
+                s.moved(offset[a : a + s.count])
+                for s, a in zip(self.shapes, self.offsets, strict=False)
+            ],
+            self.dim,
+        )
+
+    def swept_bounds(self, until: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Box around every obstacle at every time in ``[0, until]``, or ``None`` without
+        obstacles (obstacles move in straight lines between :meth:`Motion.turns`)."""
+        if self.motion is None:
+            return self.bounds()
+        lows, highs = zip(*(self.at(t).bounds() for t in self.motion.turns(until)), strict=True)
+        return np.min(lows, axis=0), np.max(highs, axis=0)
 
     def signed_distance(self, X: np.ndarray) -> np.ndarray:
         """Dense ``(n, m)`` signed distances of every UAV to every obstacle."""

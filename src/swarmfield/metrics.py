@@ -112,7 +112,8 @@ def connectivity(X: np.ndarray, edges: np.ndarray, comm_range: float | None) -> 
 
 def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
     """Each UAV's path length over the shortest obstacle-free path from its start to its final
-    slot ``X_g1 - D_i`` (:func:`swarmfield.paths.shortest_paths`); 1 is a perfect path.
+    slot ``X_g1 - D_i`` (:func:`swarmfield.paths.shortest_paths`) around the obstacles that do
+    not move (a moving obstacle has no fixed detour); 1 is a perfect path.
 
     Returns the ratios, or ``None`` and the reason: the run did not reach the goal (its paths
     are not complete), or there is no yardstick (3D, or too many corners for the graph).
@@ -124,7 +125,7 @@ def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
         return None, "3D: no shortest-path estimate yet (the 2D visibility graph does not apply)"
     f = sc.formation_model
     try:
-        shortest = shortest_paths(sc.world, sc.start, f.goal - f.offsets)
+        shortest = shortest_paths(sc.static_world, sc.start, f.goal - f.offsets)
     except ValueError as err:
         return None, f"no shortest-path estimate: {err}"
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -1,60 +1,32 @@
 """Planners chosen by name: :data:`PLANNERS` maps a scenario's ``planner.name`` to a class.
 
-A planner turns positions into velocities. The contract every planner keeps:
+Every planner keeps the contract of :mod:`swarmfield.contract`. The potential-field planners
+(:class:`FieldPlanner`) also give:
 
-1. ``Planner(scenario, rng)`` reads its parameters from ``scenario.planner`` (the names it
-   uses are listed in its ``uses``) and may draw random numbers only from ``rng``.
-2. :meth:`Planner.step` is called once per Euler step, in time order, with the ``(n, d)``
-   positions; it may keep state between calls (force smoothing, escapes) and returns a
-   :class:`Step`.
-3. :meth:`Planner.potential` gives each UAV's potential energy ``U`` at a configuration, the
+1. :meth:`FieldPlanner.potential`: each UAV's potential energy ``U`` at a configuration, the
    energy of the Metropolis rule (eq. 20).
-4. :meth:`Planner.own_field` gives the field a UAV would feel alone (its own target and the
+2. :meth:`FieldPlanner.own_field`: the field a UAV would feel alone (its own target and the
    obstacles, no consensus), at any points, for look-ahead.
-5. ``events`` lists what happened during the run (dicts with at least ``kind``, ``uav``, ``t``).
 
-:func:`swarmfield.simulate.simulate` is the only loop that calls a planner.
+:class:`~swarmfield.orca.ORCA` is the peer: velocities from the RVO2 library, no field.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from swarmfield.contract import Planner, Step
 from swarmfield.escape import Escape
 from swarmfield.fields import aapf, apf, separation
 from swarmfield.geometry import Contacts
+from swarmfield.orca import ORCA
 
 if TYPE_CHECKING:
     from swarmfield.scenario import Scenario
-
-
-@dataclass(frozen=True)
-class Step:
-    """What a planner decided at one instant; arrays are ``(n, d)`` or ``(n,)``.
-
-    Attributes
-    ----------
-    u
-        Velocities (eq. 1).
-    force
-        The force the controller acted on (``F'`` of eq. 17 for AAPF).
-    goals
-        Virtual targets ``X_gi`` (eq. 2).
-    clearance
-        Each UAV's signed distance to the nearest obstacle surface.
-    in_zone
-        Whether each UAV is inside some obstacle's influence radius ``rho0``.
-    """
-
-    u: np.ndarray
-    force: np.ndarray
-    goals: np.ndarray
-    clearance: np.ndarray
-    in_zone: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -80,27 +52,20 @@ class Field:
     repulsion: np.ndarray
 
 
-class Planner(ABC):
-    """Base class; see the module docstring for the contract.
+class FieldPlanner(Planner):
+    """Base class of the potential-field planners.
 
     Subclasses define the field (:meth:`evaluate`, :meth:`potential`) and may smooth the
     resultant (:meth:`smooth`); setting ``deflected`` to ``True`` or ``False`` adds the
     deflected or plain annealing escape of :mod:`swarmfield.escape`.
     """
 
-    name: ClassVar[str]
-    uses: ClassVar[tuple[str, ...]]
     deflected: ClassVar[bool | None] = None
 
     def __init__(self, scenario: Scenario, rng: np.random.Generator) -> None:
-        self.scenario = scenario
-        self.params = scenario.planner
-        self.formation = scenario.formation_model
-        self.world = scenario.world
+        super().__init__(scenario, rng)
         self.gamma = scenario.gamma
         self.controller = scenario.controller
-        self.rng = rng
-        self.events: list[dict[str, Any]] = []
         self.escape = (
             None
             if self.deflected is None
@@ -133,12 +98,14 @@ class Planner(ABC):
         """The force the controller acts on; the raw resultant unless a subclass smooths it."""
         return force
 
-    def restart_smoothing(self, uavs: np.ndarray) -> None:  # noqa: B027 (a no-op by default)
+    def restart_smoothing(self, uavs: np.ndarray) -> None:
         """Forget the smoothing memory of these UAVs (after an escape); none without smoothing."""
 
     def step(self, t: float, X: np.ndarray) -> Step:
-        """Velocities at time ``t`` for positions ``X``; with ``planner.separation`` the
-        UAV-UAV repulsion joins the resultant before smoothing."""
+        """Velocities at time ``t`` for positions ``X``, with the obstacles where they are at
+        ``t``; with ``planner.separation`` the UAV-UAV repulsion joins the resultant before
+        smoothing."""
+        self.world = self.scenario.world.at(t)
         field = self.evaluate(X)
         resultant = field.attraction + field.repulsion
         sep = self.params.separation
@@ -153,7 +120,7 @@ class Planner(ABC):
         return Step(u, force, field.goals, field.contacts.clearance, field.in_zone)
 
 
-class APF(Planner):
+class APF(FieldPlanner):
     """Classical APF (eqs. 4-10): each UAV is pulled to its virtual target with constant gain
     ``k_att0`` and pushed by the classical repulsion; no consensus term, no smoothing, no
     adaptive gain. The scenario's controller (eq. 19) turns the force into a velocity.
@@ -191,7 +158,7 @@ class APF(Planner):
         return apf.attraction_potential(X, goals, p.k_att0) + rep
 
 
-class AAPF(Planner):
+class AAPF(FieldPlanner):
     """Adaptive APF (section 3.2): formation attraction (eq. 13, sign corrected), goal-scaled
     repulsion (eqs. 14-16), adaptive gain (eq. 18), momentum smoothing (eq. 17), then eq. 19.
     """
@@ -305,7 +272,7 @@ class DSAAAPF(AAPF):
 
 
 #: Planner classes by name; a scenario's ``planner.name`` must be a key.
-PLANNERS: dict[str, type[Planner]] = {cls.name: cls for cls in (APF, AAPF, SAAPF, DSAAAPF)}
+PLANNERS: dict[str, type[Planner]] = {cls.name: cls for cls in (APF, AAPF, SAAPF, DSAAAPF, ORCA)}
 
 
 def make_planner(scenario: Scenario, rng: np.random.Generator) -> Planner:

@@ -23,7 +23,8 @@ the field.
 ``obstacles``
     A list of ``{circle: {center, radius}}`` (``sphere`` is the same shape, for 3D readers),
     ``{box: {min, max}}`` (axis-aligned rectangle or box) and ``{polygon: {vertices}}`` (2D,
-    simple).
+    simple). Any of them may move: ``motion: {velocity: [vx, vy(, vz)]}`` or
+    ``motion: {waypoints: [[t, x, y(, z)], ...]}`` (:mod:`swarmfield.motion`).
 ``planner``
     ``name`` (see :data:`swarmfield.planners.PLANNERS`) and the field parameters; each planner uses
     the ones its docstring names, so switching planners keeps the same parameters.
@@ -48,10 +49,12 @@ from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.validation import explain_validity
 
 from swarmfield import topology
+from swarmfield.collisions import BodyContacts
 from swarmfield.control import Controller
 from swarmfield.errors import ScenarioError
 from swarmfield.formation import Formation
 from swarmfield.geometry import Boxes, Circles, Polygon, Shape, World
+from swarmfield.motion import Motion, Track
 from swarmfield.yamlio import MAX_DEPTH, check_size, parse_yaml, read_yaml
 
 #: Most UAVs in one scenario.
@@ -74,6 +77,7 @@ MAX_MAGNITUDE = 1e9
 MAX_COORDINATE = 1e7
 
 Positive = Annotated[float, Field(gt=0, le=MAX_MAGNITUDE)]
+Magnitude = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
 NonNegative = Annotated[float, Field(ge=0, le=MAX_MAGNITUDE)]
 Count = Annotated[int, Field(ge=1, le=int(MAX_MAGNITUDE))]
 Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
@@ -160,13 +164,38 @@ class PolygonSpec(_Section):
     vertices: Annotated[list[Point], Field(min_length=3)]
 
 
+#: Most waypoints of one moving obstacle.
+MAX_WAYPOINTS = 10_000
+
+
+class MotionSpec(_Section):
+    """``obstacles[k].motion``: a constant ``velocity`` or time-stamped ``waypoints``
+    ``[t, x, y(, z)]`` of the obstacle's reference point (see :mod:`swarmfield.motion`)."""
+
+    velocity: Annotated[list[Magnitude], Field(min_length=2, max_length=3)] | None = None
+    waypoints: (
+        Annotated[
+            list[Annotated[list[Coordinate], Field(min_length=3, max_length=4)]],
+            Field(min_length=1, max_length=MAX_WAYPOINTS),
+        ]
+        | None
+    ) = None
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> MotionSpec:
+        if (self.velocity is None) == (self.waypoints is None):
+            raise ValueError("give exactly one of velocity or waypoints")
+        return self
+
+
 class ObstacleSpec(_Section):
-    """One entry of ``obstacles``: exactly one shape key."""
+    """One entry of ``obstacles``: exactly one shape key, and optionally its ``motion``."""
 
     circle: CircleSpec | None = None
     sphere: CircleSpec | None = None
     box: BoxSpec | None = None
     polygon: PolygonSpec | None = None
+    motion: MotionSpec | None = None
 
     @model_validator(mode="after")
     def _one_shape(self) -> ObstacleSpec:
@@ -245,6 +274,17 @@ class SeparationSpec(_Section):
     gain: Positive
 
 
+class OrcaSpec(_Section):
+    """``planner.orca``: settings of the ORCA peer (:mod:`swarmfield.orca`), in seconds and
+    scene units; ``neighbor_dist`` defaults to ``v_max * time_horizon`` plus two body radii."""
+
+    time_horizon: Positive = 2.0
+    obstacle_time_horizon: Positive = 1.0
+    neighbor_dist: Positive | None = None
+    max_neighbors: Annotated[int, Field(ge=1, le=1000)] = 10
+    approach_time: Positive = 0.25
+
+
 class PlannerSpec(_Section):
     """The ``planner`` section; defaults are the paper's section 4.2 values where it gives them."""
 
@@ -262,6 +302,7 @@ class PlannerSpec(_Section):
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
     escape: EscapeSpec = Field(default_factory=EscapeSpec)
     separation: SeparationSpec | None = None
+    orca: OrcaSpec = Field(default_factory=OrcaSpec)
 
     @model_validator(mode="after")
     def _known_planner(self) -> PlannerSpec:
@@ -333,10 +374,38 @@ class Scenario(_Section):
 
     @cached_property
     def world(self) -> World:
-        """The obstacles as geometry; consecutive circles (or boxes) share one vectorized shape,
-        so obstacle numbers stay those of the scenario."""
+        """The obstacles as geometry, placed as at ``t = 0`` and moving as their ``motion``
+        says; consecutive circles (or boxes) share one vectorized shape, so obstacle numbers
+        stay those of the scenario."""
+        shapes = self._shapes(self.obstacles)
+        moving = [(k, o.motion) for k, o in enumerate(self.obstacles) if o.motion is not None]
+        if not moving:
+            return World(shapes, self.dim)
+        velocity = np.zeros((len(self.obstacles), self.dim))
+        tracks = []
+        for k, motion in moving:
+            if motion.velocity is not None:
+                velocity[k] = motion.velocity
+            else:
+                w = np.array(motion.waypoints, dtype=float)
+                tracks.append(Track(k, w[:, 0], w[:, 1:]))
+        # Waypoints place the reference point; move each such obstacle to its place at t = 0.
+        start = np.zeros_like(velocity)
+        for track in tracks:
+            start[track.obstacle] = track.position(0.0) - _reference_point(
+                self.obstacles[track.obstacle].shape
+            )
+        placed = World(shapes, self.dim).translated(start)
+        return World(placed.shapes, self.dim, Motion(velocity, tuple(tracks)))
+
+    @cached_property
+    def static_world(self) -> World:
+        """Only the obstacles that do not move (for shortest paths and the final slots)."""
+        return World(self._shapes([o for o in self.obstacles if o.motion is None]), self.dim)
+
+    def _shapes(self, obstacles: list[ObstacleSpec]) -> list[Shape]:
         shapes: list[Shape] = []
-        for kind, group in groupby((spec.shape for spec in self.obstacles), key=type):
+        for kind, group in groupby((spec.shape for spec in obstacles), key=type):
             specs = list(group)
             if kind is CircleSpec:
                 shapes.append(
@@ -351,7 +420,7 @@ class Scenario(_Section):
             else:
                 field = self.planner.polygon_field
                 shapes += [Polygon(np.array(p.vertices, dtype=float), field) for p in specs]
-        return World(shapes, self.dim)
+        return shapes
 
     @cached_property
     def controller(self) -> Controller:
@@ -359,13 +428,13 @@ class Scenario(_Section):
         c = self.planner.controller
         return Controller(c.s, c.phi, c.mode)
 
-    def extent(self) -> tuple[np.ndarray, np.ndarray]:
+    def extent(self, until: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Bounding box ``(lo, hi)`` of the starts, the final slots ``X_g1 - D_i`` and the
-        obstacles."""
+        obstacles wherever they move before ``until`` (default ``sim.t_max``)."""
         f = self.formation_model
         points = np.vstack([self.start, f.goal - f.offsets])
         lo, hi = points.min(axis=0), points.max(axis=0)
-        bounds = self.world.bounds()
+        bounds = self.world.swept_bounds(self.sim.t_max if until is None else until)
         if bounds is not None:
             lo, hi = np.minimum(lo, bounds[0]), np.maximum(hi, bounds[1])
         return lo, hi
@@ -373,6 +442,16 @@ class Scenario(_Section):
     def per_uav(self, field: str) -> np.ndarray:
         """A per-UAV planner parameter (``h`` or ``tau``) as an ``(n,)`` array."""
         return _per_uav(getattr(self.planner, field), self.n)
+
+
+def _reference_point(shape: CircleSpec | BoxSpec | PolygonSpec) -> np.ndarray:
+    """The point a moving obstacle's waypoints place: a circle's or box's centre, the mean of a
+    polygon's vertices."""
+    if isinstance(shape, CircleSpec):
+        return np.array(shape.center, dtype=float)
+    if isinstance(shape, BoxSpec):
+        return (np.array(shape.min, dtype=float) + np.array(shape.max, dtype=float)) / 2
+    return np.array(shape.vertices, dtype=float).mean(axis=0)
 
 
 def _per_uav(values: list[float], n: int) -> np.ndarray:
@@ -498,6 +577,8 @@ def _check(sc: Scenario) -> None:
             "reachable from the leader"
         )
     for k, spec in enumerate(sc.obstacles):
+        if spec.motion is not None:
+            _check_motion(spec.motion, d, f"obstacles[{k}].motion")
         shape = spec.shape
         if isinstance(shape, CircleSpec):
             same_dim(shape.center, f"obstacles[{k}].center")
@@ -520,6 +601,35 @@ def _check(sc: Scenario) -> None:
             raise ScenarioError(f"{where}: not a simple polygon ({explain_validity(poly)})")
     _check_work(sc)
     _check_outside_obstacles(sc)
+    from swarmfield.planners import PLANNERS
+
+    PLANNERS[sc.planner.name].check(sc)
+
+
+def _check_motion(motion: MotionSpec, d: int, where: str) -> None:
+    """Velocities and waypoints in the scenario's dimension; waypoint times from 0 upwards."""
+    if motion.velocity is not None:
+        if len(motion.velocity) != d:
+            raise ScenarioError(
+                f"{where}.velocity: has {len(motion.velocity)} components but the scenario is {d}D"
+            )
+        return
+    waypoints = motion.waypoints or []
+    for w, point in enumerate(waypoints):
+        if len(point) != d + 1:
+            raise ScenarioError(
+                f"{where}.waypoints[{w}]: needs [t, {', '.join('xyz'[:d])}] ({d + 1} numbers) "
+                f"in a {d}D scenario, got {len(point)}"
+            )
+    times = [point[0] for point in waypoints]
+    if times[0] < 0:
+        raise ScenarioError(f"{where}.waypoints[0]: time must be 0 or later, got {times[0]:g}")
+    for w in range(1, len(times)):
+        if not times[w] > times[w - 1]:
+            raise ScenarioError(
+                f"{where}.waypoints[{w}]: times must increase, got {times[w]:g} after "
+                f"{times[w - 1]:g}"
+            )
 
 
 def _check_corners(v: np.ndarray, where: str) -> None:
@@ -547,15 +657,12 @@ def _check_corners(v: np.ndarray, where: str) -> None:
 
 
 def _check_outside_obstacles(sc: Scenario) -> None:
-    """Every start, the goal and every final slot clear of the obstacles by the UAV's body
-    radius (0: outside)."""
-    world = sc.world
-    if world.n_obstacles == 0:
-        return
+    """No two bodies overlapping at the start; every start, the goal and every final slot
+    clear of the obstacles by the UAV's body radius (0: outside)."""
     f, radius = sc.formation_model, sc.radius
-    named = [(f"uavs.start[{i}] (UAV {i + 1})", p, radius[i]) for i, p in enumerate(sc.start)]
-    named.append(("formation.goal", f.goal, radius[0]))
-    named += [
+    starts = [(f"uavs.start[{i}] (UAV {i + 1})", p, radius[i]) for i, p in enumerate(sc.start)]
+    slots = [("formation.goal", f.goal, radius[0])]
+    slots += [
         (
             f"formation.offsets[{i}]: UAV {i + 1}'s final slot X_g1 - D_{i + 1}",
             f.goal - f.offsets[i],
@@ -563,9 +670,30 @@ def _check_outside_obstacles(sc: Scenario) -> None:
         )
         for i in range(1, sc.n)
     ]
+    _, pair = BodyContacts(radius).update(sc.start)
+    if pair is not None:
+        i, j = pair
+        gap = float(np.linalg.norm(sc.start[i] - sc.start[j]))
+        raise ScenarioError(
+            f"uavs.start[{j}] (UAV {j + 1}): {gap:.3g} from UAV {i + 1}'s start, closer than "
+            f"their body radii {radius[i]:g} + {radius[j]:g} (uavs.radius); the bodies overlap"
+        )
+    # Starts against every obstacle at t = 0; slots against those that stay (a moving
+    # obstacle may pass over a slot before the formation arrives).
+    static = np.flatnonzero([o.motion is None for o in sc.obstacles])
+    for world, named, number in ((sc.world, starts, None), (sc.static_world, slots, static)):
+        if world.n_obstacles:
+            _check_clear(world, named, number)
+
+
+def _check_clear(
+    world: World, named: list[tuple[str, np.ndarray, float]], number: np.ndarray | None
+) -> None:
+    """Each named point clear of ``world`` by its radius; ``number`` maps the world's obstacles
+    to the scenario's numbers (``None``: the same)."""
     dist = world.signed_distance(np.array([p for _, p, _ in named]))
     for (where, point, r), row in zip(named, dist, strict=True):
-        j = int(np.argmin(row))
+        j = int(np.argmin(row)) if number is None else int(number[np.argmin(row)])
         if row[j] <= 0:
             raise ScenarioError(f"{where}: {point.tolist()} is inside obstacles[{j}]")
         if row[j] <= r:

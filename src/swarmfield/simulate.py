@@ -3,6 +3,12 @@
 Each step the planner is asked for velocities at the current positions; all UAVs move from the
 same state. The run stops at the first of:
 
+Moving obstacles are where they are at each step's time
+(:meth:`~swarmfield.geometry.World.at`): the fields and the collision test use the step's start,
+the guard and the segment test its end, so a moving obstacle that reaches a UAV between two
+steps is seen at the next one (an obstacle thinner than its own displacement per step could
+pass a UAV unseen).
+
 * ``collision``: a UAV's body touches an obstacle (signed distance <= ``uavs.radius``), two
   bodies overlap (:mod:`swarmfield.collisions`), or a UAV's last step's
   segment passed through one (checked exactly, :meth:`~swarmfield.geometry.World.crossed`, for
@@ -186,10 +192,17 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             dX = sim.dt * velocity
             if sim.max_step is not None:
                 dX = limit_norm(dX, np.full(n, sim.max_step))
+            # Steps are checked against the obstacles where they are when the step ends.
+            ahead = scenario.world.at(round((k + 1) * sim.dt, 12))
+            clearance = (
+                step.clearance
+                if not ahead.n_obstacles or not scenario.world.moving
+                else ahead.signed_distance(X).min(axis=1)
+            )
             if sim.min_clearance is not None:
                 level = sim.min_clearance + scenario.radius
-                dX = guard_steps(scenario.world, X, dX, step.clearance, level)
-            crossed = _tunnelled(scenario.world, X, dX, step.clearance)
+                dX = guard_steps(ahead, X, dX, clearance, level)
+            crossed = _tunnelled(ahead, X, dX, clearance)
             if crossed.any():  # the segment went inside: its clearance was 0 or less
                 collisions += int(np.count_nonzero(crossed))
                 min_clearance = min(min_clearance, 0.0)

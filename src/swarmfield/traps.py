@@ -178,16 +178,20 @@ def _run_one(job: tuple[int, int, int, str, tuple[str, ...]]) -> dict[str, Any]:
     clearance, say) is a row with status ``refused`` and the reason, not the end of a batch."""
     seed, index, n_uavs, planner, sets = job
     spec, data = trap_world(seed, index, n_uavs)
-    overrides = [*sets, f"planner.name={planner}"]
     head = {**asdict(spec), "seed": seed, "planner": planner}
+    return {**head, **run_row(data, [*sets, f"planner.name={planner}"], spec_name(spec))}
+
+
+def run_row(data: dict[str, Any], overrides: list[str], source: str) -> dict[str, Any]:
+    """The summary figures of one run of ``data`` with ``overrides`` (a row of a benchmark
+    table), or a row with status ``refused`` and the reason when they make it invalid."""
     try:
-        scenario = scenario_from_dict(apply_overrides(data, overrides), source=spec_name(spec))
+        scenario = scenario_from_dict(apply_overrides(data, overrides), source=source)
     except ScenarioError as err:
-        return {**head, "status": "refused", "reached": False, "refused": str(err)}
+        return {"status": "refused", "reached": False, "refused": str(err)}
     s = simulate(scenario).summary()
     ratios = s["path_ratio"]
     return {
-        **head,
         "refused": None,
         "status": s["status"],
         "reached": s["reached"],
@@ -228,32 +232,42 @@ def run_bench(
 ) -> Iterator[dict[str, Any]]:
     """Run every planner on trap worlds ``0 .. count-1`` of ``seed``; yields one row per run.
 
-    ``sets`` are ``key.path=value`` overrides applied to every world (e.g. ``sim.dt=1e-4``).
-    Workers ignore Ctrl-C; the caller's ``KeyboardInterrupt`` (or closing the generator)
-    terminates them at once, so a batch stops within a second.
+    ``sets`` are ``key.path=value`` overrides applied to every world (e.g. ``sim.dt=1e-4``);
+    runs go through :func:`run_pool`.
     """
     extra = tuple(sets or ())
     work = [(seed, i, n_uavs, p, extra) for i in range(count) for p in planners]
+    yield from run_pool(_run_one, work, jobs)
+
+
+def run_pool(
+    func: Callable[[Any], dict[str, Any]], work: list[Any], jobs: int | None = None
+) -> Iterator[dict[str, Any]]:
+    """``func`` over ``work`` in ``jobs`` worker processes (default: one per core), in order.
+
+    Workers ignore Ctrl-C; the caller's ``KeyboardInterrupt`` (or closing the generator)
+    terminates them at once, so a batch stops within a second.
+    """
     workers = jobs or os.cpu_count() or 1
     if workers == 1:
-        yield from map(_run_one, work)
+        yield from map(func, work)
         return
     with multiprocessing.Pool(workers, initializer=_ignore_interrupts) as pool:  # exit: terminate
-        yield from pool.imap(_run_one, work)
+        yield from pool.imap(func, work)
 
 
 def _ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per planner: success rate (of the worlds not refused), collisions, and over the runs that
-    reached the goal the median
-    and 90th percentile of ``t_end``, the leader's path length and ``path_ratio``, and the
-    median of the worst UAV's ``path_ratio``."""
+def bench_table(rows: list[dict[str, Any]], by: tuple[str, ...] = ("planner",)) -> list[dict]:
+    """Per value of the columns ``by`` (in order of appearance): success rate (of the worlds not
+    refused), collisions, and over the runs that reached the goal the median and 90th
+    percentile of ``t_end``, the leader's path length and ``path_ratio``, and the median of the
+    worst UAV's ``path_ratio``."""
     out = []
-    for planner in dict.fromkeys(r["planner"] for r in rows):
-        every = [r for r in rows if r["planner"] == planner]
+    for key in dict.fromkeys(tuple(r[c] for c in by) for r in rows):
+        every = [r for r in rows if tuple(r[c] for c in by) == key]
         mine = [r for r in every if r["status"] != "refused"]
         ok = [r for r in mine if r["reached"]]
         t = np.array([r["t_end"] for r in ok])
@@ -266,7 +280,7 @@ def bench_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
         out.append(
             {
-                "planner": planner,
+                **dict(zip(by, key, strict=True)),
                 "runs": len(mine),
                 "refused": len(every) - len(mine),
                 "reached": len(ok),

@@ -1,4 +1,5 @@
-"""Replay a run as a GIF or MP4: trails, formation links, obstacle zones and a clock.
+"""Replay a run as a GIF or MP4: trails, formation links, obstacles and their zones (where they
+are at each frame, when they move) and a clock.
 
 Frames are drawn one at a time into a writer (``grab_frame``): with ``imageio-ffmpeg``
 installed (the ``video`` extra) every format is piped to its packaged ffmpeg and memory stays
@@ -91,9 +92,13 @@ def animate(
     writer = _writer(path, fps, len(times))
     sc = result.scenario
     fig, ax = plt.subplots(figsize=(6.5, 5.5))
-    draw_obstacles(ax, sc)
+    obstacles = draw_obstacles(ax, sc)
     lo = result.X[..., :2].min(axis=(0, 1)) - 1.0
     hi = result.X[..., :2].max(axis=(0, 1)) + 1.0
+    if sc.world.moving:  # keep every moving obstacle in view for the whole run
+        swept = sc.world.swept_bounds(result.t_end)
+        if swept is not None:
+            lo, hi = np.minimum(lo, swept[0][:2] - 1.0), np.maximum(hi, swept[1][:2] + 1.0)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
@@ -117,6 +122,10 @@ def animate(
                     line.set_data(result.X[first : k + 1, i, 0], result.X[first : k + 1, i, 1])
                 for line, (i, j) in zip(links, f.edges, strict=True):
                     line.set_data(result.X[k, [i, j], 0], result.X[k, [i, j], 1])
+                if sc.world.moving:  # redraw the obstacles where they are at this frame
+                    for patch in (*obstacles[0], *obstacles[1]):
+                        patch.remove()
+                    obstacles = draw_obstacles(ax, sc, t=float(t))
                 dots.set_offsets(result.X[k, :, :2])
                 clock.set_text(f"t = {t:.3f} s")
                 writer.grab_frame()

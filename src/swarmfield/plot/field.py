@@ -4,7 +4,8 @@ The map is the leader's own field, ``U(x) = k ||x - X_g1||^2 / 2 + U_rep(x)`` wi
 scenario's repulsion (eq. 12 for the AAPF family, eq. 6 for ``apf``), without the consensus
 term (it depends on where the followers are). The gain is held at ``k_att0``, its value inside
 influence zones (eq. 18), because the switching of eq. 18 makes ``U`` jump at zone borders and
-would show minima there that are artefacts of the map, not traps.
+would show minima there that are artefacts of the map, not traps. Moving obstacles are drawn and
+counted where they are at ``t = 0`` (the title says so).
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ def _on_grid(scenario: Scenario, points: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def _extent(scenario: Scenario, margin: float) -> tuple[np.ndarray, np.ndarray]:
-    lo, hi = scenario.extent()
+    lo, hi = scenario.extent(until=0.0)
     return lo - margin, hi + margin
 
 
@@ -169,8 +170,10 @@ def field_map(
     ax.set_aspect("equal")
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
+    when = ", obstacles at t = 0" if scenario.world.moving else ""
     ax.set_title(
-        f"{scenario.name}: leader's potential and force ({scenario.planner.name})", fontsize=10
+        f"{scenario.name}: leader's potential and force ({scenario.planner.name}{when})",
+        fontsize=10,
     )
     ax.legend(loc="upper left", fontsize=8)
     return fig, {

@@ -18,7 +18,7 @@ from matplotlib.path import Path as MplPath
 from shapely.geometry import Point, box
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from swarmfield.geometry import Boxes, Circles, Polygon
+from swarmfield.geometry import Boxes, Circles, Polygon, World
 from swarmfield.result import Result
 from swarmfield.scenario import Scenario
 
@@ -33,10 +33,10 @@ def follower_colours(n: int) -> list[Any]:
     return [LEADER_COLOUR] + [cmap(i % 10) for i in range(n - 1)]
 
 
-def obstacle_outlines(scenario: Scenario, axes: tuple[int, int] = (0, 1)) -> list[Any]:
-    """Every obstacle as a shapely geometry in the plane of coordinates ``axes``."""
+def obstacle_outlines(world: World, axes: tuple[int, int] = (0, 1)) -> list[Any]:
+    """Every obstacle of ``world`` as a shapely geometry in the plane of coordinates ``axes``."""
     out: list[Any] = []
-    for shape in scenario.world.shapes:
+    for shape in world.shapes:
         if isinstance(shape, Circles):
             out += [
                 Point(c[list(axes)]).buffer(r, 64)
@@ -75,11 +75,16 @@ def _title(result: Result) -> str:
 
 
 def draw_obstacles(
-    ax: Axes, scenario: Scenario, axes: tuple[int, int] = (0, 1), zones: bool = True
+    ax: Axes,
+    scenario: Scenario,
+    axes: tuple[int, int] = (0, 1),
+    zones: bool = True,
+    t: float = 0.0,
 ) -> tuple[list[PathPatch], list[PathPatch]]:
-    """Obstacles to scale, with their influence zones (radius ``rho0``) shaded if ``zones``."""
+    """Obstacles to scale where they are at time ``t``, with their influence zones (radius
+    ``rho0``) shaded if ``zones``."""
     rho0 = scenario.planner.rho0
-    outlines = obstacle_outlines(scenario, axes)
+    outlines = obstacle_outlines(scenario.world.at(t), axes)
     zone_patches = []
     if outlines and zones:
         from shapely.ops import unary_union
@@ -91,14 +96,41 @@ def draw_obstacles(
     return patches, zone_patches
 
 
+def obstacle_tracks(
+    result: Result, ax: Axes, axes: tuple[int, int] = (0, 1)
+) -> tuple[list[Any], list[PathPatch]]:
+    """For moving obstacles: the path of each one's centre over the run (dotted) and its
+    outline where it is at ``t_end`` (dashed). Nothing for a world that does not move."""
+    world = result.scenario.world
+    if world.motion is None:
+        return [], []
+    moving = np.flatnonzero([o.motion is not None for o in result.scenario.obstacles])
+    centres = np.array([g.centroid.coords[0] for g in obstacle_outlines(world, axes)])
+    shift = np.array([world.motion.displacement(t) for t in result.t])[..., list(axes)]
+    paths = []
+    for j in moving:
+        track = centres[j] + shift[:, j]
+        paths += ax.plot(*track.T, color=OBSTACLE_COLOUR, lw=0.9, ls=":", zorder=2)
+    final = obstacle_outlines(world.at(result.t_end), axes)
+    outlines = [
+        ax.add_patch(_patch(final[j], fill=False, ec=OBSTACLE_COLOUR, lw=1.0, ls="--", zorder=2))
+        for j in moving
+    ]
+    ax.plot([], [], color=OBSTACLE_COLOUR, lw=0.9, ls=":", label="obstacle path")
+    return paths, outlines
+
+
 def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tuple[Figure, dict]:
     """Paths of every UAV (leader in black), obstacles and zones, start and goal markers, the
     formation's communication links at ``instants`` evenly spaced times, and escape events
-    (where each began and ended). 2D runs; see :func:`trajectory_3d` for 3D.
+    (where each began and ended). Moving obstacles are drawn at ``t = 0`` with their paths and
+    their outlines at ``t_end`` (:func:`obstacle_tracks`). 2D runs; see :func:`trajectory_3d`
+    for 3D.
     """
     sc = result.scenario
     fig, ax = _figure(ax, (7, 6))
     patches, zones = draw_obstacles(ax, sc)
+    tracks, finals = obstacle_tracks(result, ax)
     colours = follower_colours(sc.n)
     lines = []
     for i in range(sc.n):
@@ -149,6 +181,8 @@ def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tup
         "events": events,
         "starts": starts,
         "goals": goals,
+        "obstacle_tracks": tracks,
+        "obstacles_at_end": finals,
     }
 
 
@@ -187,6 +221,7 @@ def trajectory_3d(result: Result, fig: Figure | None = None) -> tuple[Figure, di
     for k, (axes, name) in enumerate((((0, 1), "top (x-y)"), ((0, 2), "side (x-z)"))):
         ax = fig.add_subplot(1, 3, k + 2)
         draw_obstacles(ax, sc, axes)
+        obstacle_tracks(result, ax, axes)
         for i in range(sc.n):
             projections += ax.plot(
                 result.X[:, i, axes[0]],

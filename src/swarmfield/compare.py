@@ -1,0 +1,72 @@
+"""Planners side by side on the worlds users fly: an open field, crossing paths, a moving
+obstacle, and the generated U-shaped traps.
+
+Every variant of :data:`VARIANTS` flies every world with the same bodies, speed bounds and
+gains, so the only difference is the planner. The first three worlds are the shipped
+``example-open``, ``example-crossing`` and ``example-moving`` scenarios (physical units, bodies
+of 0.2 m, 4 m/s, 8 m/s^2); the traps are :func:`swarmfield.traps.trap_world` at the paper's
+scale with :data:`TRAP_SETTINGS` added, so ORCA has its speed bound and every UAV a body.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+from swarmfield.traps import run_pool, run_row, trap_world
+from swarmfield.yamlio import read_yaml
+
+#: The shipped worlds, by name (``scenarios/example-NAME.yaml``).
+SHIPPED = ("open", "crossing", "moving")
+#: Every world family compared.
+WORLDS = (*SHIPPED, "traps")
+
+#: The compared variants: a label and the overrides that make it. Without ``+sep`` a field
+#: planner flies without UAV-UAV separation (the paper's model); ``+sep`` keeps the world's own
+#: ``planner.separation``. ORCA avoids the other UAVs by itself.
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "apf": ("planner.name=apf", "planner.separation=null"),
+    "aapf": ("planner.name=aapf", "planner.separation=null"),
+    "dsa-aapf": ("planner.name=dsa-aapf", "planner.separation=null"),
+    "dsa-aapf+sep": ("planner.name=dsa-aapf",),
+    "orca": ("planner.name=orca",),
+}
+
+#: Added to every trap world: bodies, a speed bound above the field planners' median speed
+#: there (about 110 units/s), and the separation of the ``+sep`` variant.
+TRAP_SETTINGS = (
+    "uavs.radius=0.15",
+    "uavs.v_max=200",
+    "planner.separation={radius: 0.4, gain: 2}",
+)
+
+
+def world_data(world: str, index: int, seed: int) -> tuple[str, dict[str, Any]]:
+    """The name and raw scenario of ``world`` (trap world ``index`` of ``seed`` for
+    ``traps``)."""
+    if world == "traps":
+        spec, data = trap_world(seed, index)
+        return f"trap world {spec.index}", data
+    from importlib.resources import files
+
+    path = files("swarmfield") / "scenarios" / f"example-{world}.yaml"
+    return f"example-{world}", read_yaml(str(path))
+
+
+def _run_one(job: tuple[str, int, int, str]) -> dict[str, Any]:
+    world, index, seed, variant = job
+    name, data = world_data(world, index, seed)
+    sets = [*TRAP_SETTINGS] if world == "traps" else []
+    row = run_row(data, [*sets, *VARIANTS[variant]], name)
+    return {"world": world, "index": index, "seed": seed, "variant": variant, **row}
+
+
+def run_compare(
+    traps: int, seed: int = 0, jobs: int | None = None, variants: list[str] | None = None
+) -> Iterator[dict[str, Any]]:
+    """Every variant on the shipped worlds and on ``traps`` trap worlds of ``seed``; yields one
+    row per run (:func:`swarmfield.traps.run_row` figures plus world, index and variant)."""
+    names = list(VARIANTS) if variants is None else variants
+    work = [(w, 0, seed, v) for w in SHIPPED for v in names]
+    work += [("traps", i, seed, v) for i in range(traps) for v in names]
+    yield from run_pool(_run_one, work, jobs)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarmfield.escape import angle_between, rotation_basis, rotation_sense
+from swarmfield.escape import StallDetector, angle_between, rotation_basis, rotation_sense
 from swarmfield.reproduce import scenario_path
 from swarmfield.scenario import apply_overrides, load_scenario, scenario_from_dict
 from swarmfield.simulate import simulate
@@ -244,3 +244,30 @@ def test_escape_settings_are_validated():
         scenario_from_dict(apply_overrides(data, ["planner.escape.betta=0.9"]))
     with pytest.raises(ValueError, match=r"planner\.escape\.c: Input should be greater than 1"):
         scenario_from_dict(apply_overrides(data, ["planner.escape.c=0.5"]))
+
+
+def _stall_reference(history: list[np.ndarray], size: int) -> np.ndarray:
+    """The window's movement recomputed from scratch: twice the distance between the means of
+    the older and the newer half of the last ``size`` positions (``nan`` until there are)."""
+    if len(history) < size:
+        return np.full(history[-1].shape[0], np.nan)
+    window = np.array(history[-size:])
+    half = size // 2
+    return 2.0 * np.linalg.norm(window[half:].mean(axis=0) - window[:half].mean(axis=0), axis=1)
+
+
+def test_stall_detector_matches_recomputing_the_window_every_step(rng):
+    n, d, window = 4, 2, 10
+    detector = StallDetector(n, d, window)
+    seen: list[list[np.ndarray]] = [[] for _ in range(n)]  # per UAV, positions since forget
+    X = np.zeros((n, d))
+    for step in range(500):
+        X = X + rng.normal(size=(n, d)) + 0.05
+        got = detector.push(X)
+        for i in range(n):
+            seen[i].append(X[i : i + 1])
+            want = _stall_reference(seen[i], window)
+            np.testing.assert_allclose(got[i], want[0], rtol=1e-9, atol=1e-9)
+        if step % 37 == 36:  # forget two UAVs now and then
+            detector.forget(np.array([1, 3]))
+            seen[1], seen[3] = [], []

@@ -116,28 +116,43 @@ class StallDetector:
 
     The window's older and newer halves are averaged separately and compared, so a UAV that
     chatters in a minimum (large steps to and fro, no net progress) counts as stalled, while
-    one that slows down but keeps going does not.
+    one that slows down but keeps going does not. The half sums are updated as positions enter,
+    cross the middle of and leave the window (constant cost per step, whatever the window) and
+    recomputed exactly once per window, so rounding does not accumulate.
     """
 
     def __init__(self, n: int, d: int, window_steps: int) -> None:
-        self.history = np.full((2 * max(1, window_steps // 2), n, d), np.nan)
+        self.half = max(1, window_steps // 2)
+        self.history = np.zeros((2 * self.half, n, d))
         self.count = 0
+        self.filled = np.zeros(n, dtype=np.int64)  # positions pushed since the last forget
+        self.older = np.zeros((n, d))
+        self.newer = np.zeros((n, d))
 
     def push(self, X: np.ndarray) -> np.ndarray:
         """Record ``X``; return each UAV's net movement over the window (``nan`` until full)."""
-        size = self.history.shape[0]
-        self.history[self.count % size] = X
+        size, half = self.history.shape[0], self.half
+        slot = self.count % size  # the oldest position, leaving the window
+        middle = (self.count + half) % size  # the oldest of the newer half, crossing over
+        self.older += self.history[middle] - self.history[slot]
+        self.newer += X - self.history[middle]
+        self.history[slot] = X
         self.count += 1
-        order = (self.count + np.arange(size)) % size  # oldest first
-        half = size // 2
-        older = self.history[order[:half]].mean(axis=0)
-        newer = self.history[order[half:]].mean(axis=0)
+        self.filled += 1
+        if self.count % size == 0:
+            order = (self.count + np.arange(size)) % size  # oldest first
+            self.older = self.history[order[:half]].sum(axis=0)
+            self.newer = self.history[order[half:]].sum(axis=0)
         # The half means are half a window apart: double to get the window's movement.
-        return 2.0 * np.linalg.norm(newer - older, axis=1)
+        moved = 2.0 * np.linalg.norm(self.newer - self.older, axis=1) / half
+        return np.where(self.filled >= size, moved, np.nan)
 
     def forget(self, uavs: np.ndarray) -> None:
         """Start the window afresh for these UAVs."""
-        self.history[:, uavs] = np.nan
+        self.history[:, uavs] = 0.0
+        self.older[uavs] = 0.0
+        self.newer[uavs] = 0.0
+        self.filled[uavs] = 0
 
 
 class Escape:

@@ -29,6 +29,7 @@ from shapely.geometry.polygon import orient
 from swarmfield.contract import Planner, Step
 from swarmfield.errors import MissingExtraError, ScenarioError
 from swarmfield.geometry import Circles, World
+from swarmfield.scenario import CircleSpec
 from swarmfield.vehicle import limit_norm
 
 if TYPE_CHECKING:
@@ -73,7 +74,7 @@ class ORCA(Planner):
         if scenario.uavs.v_max is None:
             raise ScenarioError("uavs.v_max: planner orca needs a speed bound; set uavs.v_max")
         for k, spec in enumerate(scenario.obstacles):
-            if spec.motion is not None and spec.circle is None:
+            if spec.motion is not None and not isinstance(spec.shape, CircleSpec):
                 raise ScenarioError(
                     f"obstacles[{k}].motion: planner orca moves circles only (RVO2's obstacles "
                     "are static; a moving circle becomes an agent)"
@@ -110,7 +111,7 @@ class ORCA(Planner):
         circles = scenario.world.at(0.0)
         for j, c in zip(self.moving, _moving_circles(circles, self.moving), strict=True):
             agent = self.sim.add_agent(tuple(c))
-            self.sim.set_agent_radius(agent, float(scenario.obstacles[j].circle.radius))
+            self.sim.set_agent_radius(agent, float(scenario.obstacles[j].shape.radius))
             self.sim.set_agent_max_speed(agent, 1e9)
             self._obstacle_agents.append(agent)
         for shape in scenario.static_world.shapes:

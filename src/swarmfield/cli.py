@@ -15,7 +15,7 @@ import functools
 import os
 import shutil
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -504,12 +504,7 @@ def bench_traps(
     """
     from swarmfield.traps import bench_table, check_overrides, run_bench
 
-    names = [p.strip() for p in planners.split(",") if p.strip()]
-    unknown = [p for p in names if p not in PLANNERS]
-    if unknown or not names:
-        raise OptionError(
-            f"--planners: unknown {unknown or 'empty list'}, expected names from {list(PLANNERS)}"
-        )
+    names = _names("--planners", planners, PLANNERS)
     sets = list(overrides or [])
     check_overrides(sets, uavs)
     if out is not None:
@@ -542,6 +537,17 @@ def bench_traps(
                     f"(swarmfield bench world {seed} INDEX writes one as a scenario)"
                 )
     _finish(out, rows, total, interrupted, quiet)
+
+
+def _names(option: str, value: str, known: Collection[str]) -> list[str]:
+    """The comma-separated names of ``option``, each one of ``known``."""
+    names = [p.strip() for p in value.split(",") if p.strip()]
+    unknown = [p for p in names if p not in known]
+    if unknown or not names:
+        raise OptionError(
+            f"{option}: unknown {unknown or 'empty list'}, expected names from {list(known)}"
+        )
+    return names
 
 
 def _collect(
@@ -657,23 +663,18 @@ def compare(
 
     Ctrl-C stops the batch within a second and keeps every finished run (in --out).
     """
-    from swarmfield.compare import VARIANTS, run_compare
+    from swarmfield.compare import SHIPPED, VARIANTS, markdown_table, run_compare
     from swarmfield.traps import bench_table
 
-    names = list(VARIANTS) if variants is None else [v.strip() for v in variants.split(",")]
-    unknown = [v for v in names if v not in VARIANTS]
-    if unknown or not names:
-        raise OptionError(
-            f"--variants: unknown {unknown or 'empty list'}, expected names from {list(VARIANTS)}"
-        )
+    names = _names("--variants", ",".join(VARIANTS) if variants is None else variants, VARIANTS)
     if out is not None:
         check_target(out, force)
-    total = (3 + traps) * len(names)
+    total = (len(SHIPPED) + traps) * len(names)
     marker = {"kind": "compare", "variants": names, "traps": traps, "seed": seed}
     by = ("world", "variant")
 
     def table_md(folder: Path, rows: list[dict[str, Any]]) -> None:
-        (folder / "table.md").write_text(_markdown(bench_table(rows, by)), encoding="utf-8")
+        (folder / "table.md").write_text(markdown_table(bench_table(rows, by)), encoding="utf-8")
 
     batch = run_compare(traps, seed, jobs, names)
     rows, interrupted = _collect(
@@ -684,26 +685,6 @@ def compare(
     if not quiet:
         console.print(_runs_table(title, bench_table(rows, by), by))
     _finish(out, rows, total, interrupted, quiet)
-
-
-def _markdown(summary: list[dict[str, Any]]) -> str:
-    """The comparison as a Markdown table (for a README or a report)."""
-
-    def f(v: float | None) -> str:
-        return "-" if v is None else f"{v:.3g}"
-
-    lines = [
-        "| world | variant | reached | obstacle collisions | UAV collisions | t_end median (s) "
-        "| leader path ratio | worst UAV's ratio |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for t in summary:
-        lines.append(
-            f"| {t['world']} | {t['variant']} | {t['reached']}/{t['runs']} | {t['collisions']} "
-            f"| {t['uav_collisions']} | {f(t['t_end_median'])} | {f(t['ratio_median'])} "
-            f"| {f(t['worst_ratio_median'])} |"
-        )
-    return "\n".join(lines) + "\n"
 
 
 @_command("world", group=bench_app)

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Any
 
+from swarmfield.reproduce import scenario_path
 from swarmfield.traps import run_pool, run_row, trap_world
 from swarmfield.yamlio import read_yaml
 
@@ -47,10 +48,7 @@ def world_data(world: str, index: int, seed: int) -> tuple[str, dict[str, Any]]:
     if world == "traps":
         spec, data = trap_world(seed, index)
         return f"trap world {spec.index}", data
-    from importlib.resources import files
-
-    path = files("swarmfield") / "scenarios" / f"example-{world}.yaml"
-    return f"example-{world}", read_yaml(str(path))
+    return f"example-{world}", read_yaml(scenario_path(f"example-{world}.yaml"))
 
 
 def _run_one(job: tuple[str, int, int, str]) -> dict[str, Any]:
@@ -70,3 +68,23 @@ def run_compare(
     work = [(w, 0, seed, v) for w in SHIPPED for v in names]
     work += [("traps", i, seed, v) for i in range(traps) for v in names]
     yield from run_pool(_run_one, work, jobs)
+
+
+def markdown_table(summary: list[dict[str, Any]]) -> str:
+    """Per-world, per-variant figures of :func:`swarmfield.traps.bench_table` as Markdown."""
+
+    def f(v: float | None) -> str:
+        return "-" if v is None else f"{v:.3g}"
+
+    lines = [
+        "| world | variant | reached | obstacle collisions | UAV collisions | t_end median (s) "
+        "| leader path ratio | worst UAV's ratio |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for t in summary:
+        lines.append(
+            f"| {t['world']} | {t['variant']} | {t['reached']}/{t['runs']} | {t['collisions']} "
+            f"| {t['uav_collisions']} | {f(t['t_end_median'])} | {f(t['ratio_median'])} "
+            f"| {f(t['worst_ratio_median'])} |"
+        )
+    return "\n".join(lines) + "\n"

@@ -171,6 +171,7 @@ def test_trajectory_draws_the_obstacle_path_and_where_it_ends():
 
 def test_animation_frames_draw_the_obstacle_where_it_is(tmp_path, monkeypatch):
     from matplotlib.axes import Axes
+    from matplotlib.patches import PathPatch
 
     from swarmfield.plot.animate import animate
 
@@ -178,8 +179,9 @@ def test_animation_frames_draw_the_obstacle_where_it_is(tmp_path, monkeypatch):
     drawn = []
     real = Axes.add_patch
 
-    def spy(ax, patch):  # every obstacle patch drawn, with its centre
-        drawn.append(patch.get_path().vertices[:-1].mean(axis=0))
+    def spy(ax, patch):  # every obstacle patch drawn (bodies are circles), with its centre
+        if isinstance(patch, PathPatch):
+            drawn.append(patch.get_path().vertices[:-1].mean(axis=0))
         return real(ax, patch)
 
     monkeypatch.setattr(Axes, "add_patch", spy)
@@ -206,3 +208,12 @@ def test_field_map_says_the_obstacles_are_at_t0_and_orca_has_no_field():
         app, ["field", str(SCENARIOS / "example-moving.yaml"), "--set", "planner.name=orca"]
     )
     assert res.exit_code == 2 and "orca has no potential field" in res.output
+
+
+def test_bodies_are_drawn_to_scale_where_the_uavs_end():
+    r = simulate(scenario_from_dict(_crossing()))
+    _, h = trajectory(r)
+    assert len(h["bodies"]) == r.scenario.n
+    for body, x, rad in zip(h["bodies"], r.X[-1], r.scenario.radius, strict=True):
+        np.testing.assert_allclose(body.center, x)
+        assert body.radius == rad

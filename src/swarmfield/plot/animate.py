@@ -1,5 +1,5 @@
-"""Replay a run as a GIF or MP4: trails, formation links, obstacles and their zones (where they
-are at each frame, when they move) and a clock.
+"""Replay a run as a GIF or MP4: trails, formation links, UAV bodies to scale (when they have a
+radius), obstacles and their zones (where they are at each frame, when they move) and a clock.
 
 Frames are drawn one at a time into a writer (``grab_frame``): with ``imageio-ffmpeg``
 installed (the ``video`` extra) every format is piped to its packaged ffmpeg and memory stays
@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib import animation
 
 from swarmfield.errors import OptionError, OutputError
-from swarmfield.plot.figures import draw_obstacles, follower_colours
+from swarmfield.plot.figures import draw_bodies, draw_obstacles, follower_colours
 from swarmfield.result import Result
 
 #: Most frames a Pillow-written GIF may hold (Pillow keeps them all in memory).
@@ -108,6 +108,8 @@ def animate(
     trails = [ax.plot([], [], color=c, lw=1.4 if i == 0 else 0.9)[0] for i, c in enumerate(colours)]
     links = [ax.plot([], [], color="0.4", lw=0.8, ls="--")[0] for _ in f.edges]
     dots = ax.scatter(*result.X[0, :, :2].T, c=colours, s=30, zorder=5)
+    bodies = draw_bodies(ax, sc, result.X[0], colours)
+    with_body = np.flatnonzero(sc.radius > 0)
     clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=10)
     ax.set_title(f"{sc.name}: {sc.planner.name}, {result.status.value}", fontsize=10)
     frames = np.searchsorted(result.t, times).clip(0, len(result.t) - 1)
@@ -127,6 +129,8 @@ def animate(
                         patch.remove()
                     obstacles = draw_obstacles(ax, sc, t=float(t))
                 dots.set_offsets(result.X[k, :, :2])
+                for body, i in zip(bodies, with_body, strict=True):
+                    body.set_center(tuple(result.X[k, i, :2]))
                 clock.set_text(f"t = {t:.3f} s")
                 writer.grab_frame()
         os.replace(tmp, path)

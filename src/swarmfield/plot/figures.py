@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.patches import PathPatch
+from matplotlib.patches import Circle, PathPatch
 from matplotlib.path import Path as MplPath
 from shapely.geometry import Point, box
 from shapely.geometry import Polygon as ShapelyPolygon
@@ -96,6 +96,16 @@ def draw_obstacles(
     return patches, zone_patches
 
 
+def draw_bodies(ax: Axes, scenario: Scenario, X: np.ndarray, colours: list[Any]) -> list[Circle]:
+    """Each UAV's body (``uavs.radius``) to scale at the 2D positions ``X``, as an outline in
+    its colour; nothing for the paper's point UAVs."""
+    return [
+        ax.add_patch(Circle(tuple(x[:2]), r, fill=False, ec=c, lw=0.9, zorder=5))
+        for x, r, c in zip(X, scenario.radius, colours, strict=True)
+        if r > 0
+    ]
+
+
 def obstacle_tracks(
     result: Result, ax: Axes, axes: tuple[int, int] = (0, 1)
 ) -> tuple[list[Any], list[PathPatch]]:
@@ -121,7 +131,8 @@ def obstacle_tracks(
 
 
 def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tuple[Figure, dict]:
-    """Paths of every UAV (leader in black), obstacles and zones, start and goal markers, the
+    """Paths of every UAV (leader in black) with its body to scale where it ends (when
+    ``uavs.radius`` is set), obstacles and zones, start and goal markers, the
     formation's communication links at ``instants`` evenly spaced times, and escape events
     (where each began and ended). Moving obstacles are drawn at ``t = 0`` with their paths and
     their outlines at ``t_end`` (:func:`obstacle_tracks`). 2D runs; see :func:`trajectory_3d`
@@ -144,6 +155,7 @@ def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tup
             zorder=4,
         )
     starts = ax.scatter(*result.X[0].T, c=colours, marker="o", s=25, zorder=5, label="start")
+    bodies = draw_bodies(ax, sc, result.X[-1], colours)
     f = sc.formation_model
     slots = f.goal - f.offsets
     goals = ax.scatter(*slots.T, c=colours, marker="*", s=90, zorder=5, label="goal slots")
@@ -183,6 +195,7 @@ def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tup
         "goals": goals,
         "obstacle_tracks": tracks,
         "obstacles_at_end": finals,
+        "bodies": bodies,
     }
 
 

@@ -106,12 +106,26 @@ def test_a_circle_crossing_the_path_is_avoided_with_repulsion_and_hits_without()
 
 
 def test_guarded_steps_use_the_obstacle_at_the_end_of_the_step():
-    data = _crossing(name="apf", k_rep=5, separation=None)
-    data["sim"]["min_clearance"] = 0.05
+    """A UAV without repulsion flies at a wall that comes toward it. Every step keeps the
+    guard's level from the wall where the wall is when the step ends (or, once the wall is
+    closer than that, comes no closer), until the wall reaches the body."""
+    data = {
+        "sim": {"dt": 0.01, "t_max": 10, "tol": 0.05, "min_clearance": 0.3},
+        "uavs": {"start": [[0, 0]], "radius": 0.2, "v_max": 3},
+        "formation": {"goal": [20, 0]},
+        "obstacles": [{"box": {"min": [8, -3], "max": [9, 3]}, "motion": {"velocity": [-1, 0]}}],
+        "planner": {"name": "apf", "k_rep": 0, "controller": {"s": "sat", "phi": "linear"}},
+    }
     r = simulate(scenario_from_dict(data))
-    # The guard can stop a UAV short but cannot move it out of a falling circle's way: the
-    # circle still reaches the leader, and the run reports it.
-    assert r.status is Status.COLLISION
+    sc = r.scenario
+    level = 0.3 + 0.2
+    for k in range(len(r.t) - 1):
+        after = sc.world.at(float(r.t[k + 1]))
+        before = after.signed_distance(r.X[k : k + 1]).min()
+        end = after.signed_distance(r.X[k + 1 : k + 2]).min()
+        assert end >= min(level, before) - 1e-8, k  # the guard's slack is 1e-9
+    assert r.status is Status.COLLISION  # the guard stops the UAV; it cannot dodge the wall
+    assert r.X[-1, 0, 0] < 6  # the UAV was held off while the wall came on
 
 
 @pytest.mark.parametrize(

@@ -32,7 +32,13 @@ def test_velocity_and_waypoint_displacements():
     np.testing.assert_allclose(motion.displacement(0.5), [[1.0, -0.5], [0.0, 0.0]])
     np.testing.assert_allclose(motion.displacement(2.0)[1], [2.0, -1.0])  # halfway
     np.testing.assert_allclose(motion.displacement(10.0)[1], [4.0, -2.0])  # holds the last
-    np.testing.assert_allclose(motion.turns(2.0), [0.0, 1.0, 2.0])
+    lo, hi = motion.extremes(2.0)
+    np.testing.assert_allclose(lo, [[0.0, -2.0], [0.0, -1.0]])
+    np.testing.assert_allclose(hi, [[4.0, 0.0], [2.0, 0.0]])
+    # The extremes are those of the sampled displacement (motion is straight between points).
+    sampled = np.array([motion.displacement(t) for t in np.linspace(0, 2.0, 401)])
+    np.testing.assert_allclose(lo, sampled.min(axis=0), atol=1e-12)
+    np.testing.assert_allclose(hi, sampled.max(axis=0), atol=1e-12)
 
 
 def test_waypoints_place_the_reference_point_and_queries_follow_it():

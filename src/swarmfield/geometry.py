@@ -413,10 +413,16 @@ class World:
 
     def swept_bounds(self, until: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Box around every obstacle at every time in ``[0, until]``, or ``None`` without
-        obstacles (obstacles move in straight lines between :meth:`Motion.turns`)."""
-        if self.motion is None:
+        obstacles (each shape's box moved by its obstacles' extreme displacements,
+        :meth:`Motion.extremes`)."""
+        if self.motion is None or not self.shapes:
             return self.bounds()
-        lows, highs = zip(*(self.at(t).bounds() for t in self.motion.turns(until)), strict=True)
+        lo_move, hi_move = self.motion.extremes(until)
+        lows, highs = [], []
+        for shape, a in zip(self.shapes, self.offsets, strict=False):
+            lo, hi = shape.bounds()
+            lows.append(lo + lo_move[a : a + shape.count].min(axis=0))
+            highs.append(hi + hi_move[a : a + shape.count].max(axis=0))
         return np.min(lows, axis=0), np.max(highs, axis=0)
 
     def signed_distance(self, X: np.ndarray) -> np.ndarray:

@@ -59,9 +59,16 @@ class Motion:
             out[track.obstacle] = track.position(t) - track.position(0.0)
         return out
 
-    def turns(self, until: float) -> np.ndarray:
-        """Times in ``[0, until]`` at which some obstacle's motion can change direction
-        (``0``, ``until`` and the waypoint times between); between two of them every obstacle
-        moves in a straight line, so its extreme positions are at these times."""
-        inner = [t for track in self.tracks for t in track.times if 0.0 < t < until]
-        return np.unique(np.array([0.0, until, *inner]))
+    def extremes(self, until: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)``, each ``(m, d)``: every obstacle's smallest and largest displacement
+        over ``[0, until]`` per axis. Motion is straight between waypoints, so the extremes
+        are at ``0``, ``until`` and the waypoint times between; the cost is linear in the
+        waypoints."""
+        ends = self.velocity * until
+        lo, hi = np.minimum(ends, 0.0), np.maximum(ends, 0.0)
+        for track in self.tracks:
+            inner = track.points[(track.times > 0.0) & (track.times < until)]
+            here = np.vstack([inner, track.position(0.0), track.position(until)])
+            lo[track.obstacle] = here.min(axis=0) - track.position(0.0)
+            hi[track.obstacle] = here.max(axis=0) - track.position(0.0)
+        return lo, hi

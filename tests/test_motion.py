@@ -170,6 +170,17 @@ def test_starts_are_checked_at_t0_and_slots_against_obstacles_that_stay():
         scenario_from_dict(data)
 
 
+def test_a_slot_inside_a_still_obstacle_listed_after_a_moving_one_names_it():
+    data = copy.deepcopy(CROSSING)
+    data["obstacles"] = [
+        {"circle": {"center": [15, 12], "radius": 1}, "motion": {"velocity": [0, -3]}},
+        {"circle": {"center": [30, 0], "radius": 1}},  # the goal is inside it
+    ]
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(data)
+    assert "formation.goal: [30.0, 0.0] is inside obstacles[1]" in str(err.value)
+
+
 def test_the_scene_extent_covers_the_obstacle_over_the_run():
     sc = load_scenario(SCENARIOS / "example-moving.yaml")
     lo, _ = sc.extent()

@@ -693,12 +693,13 @@ def _check_clear(
     to the scenario's numbers (``None``: the same)."""
     dist = world.signed_distance(np.array([p for _, p, _ in named]))
     for (where, point, r), row in zip(named, dist, strict=True):
-        j = int(np.argmin(row)) if number is None else int(number[np.argmin(row)])
-        if row[j] <= 0:
+        k = int(np.argmin(row))
+        j = k if number is None else int(number[k])
+        if row[k] <= 0:
             raise ScenarioError(f"{where}: {point.tolist()} is inside obstacles[{j}]")
-        if row[j] <= r:
+        if row[k] <= r:
             raise ScenarioError(
-                f"{where}: {point.tolist()} is {row[j]:.3g} from obstacles[{j}], within the "
+                f"{where}: {point.tolist()} is {row[k]:.3g} from obstacles[{j}], within the "
                 f"body radius {r:g} (uavs.radius)"
             )
 

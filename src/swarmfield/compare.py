@@ -17,10 +17,8 @@ from swarmfield.reproduce import scenario_path
 from swarmfield.traps import run_pool, run_row, trap_world
 from swarmfield.yamlio import read_yaml
 
-#: The shipped worlds, by name (``scenarios/example-NAME.yaml``).
+#: The shipped worlds, by name (``scenarios/example-NAME.yaml``); the traps come after them.
 SHIPPED = ("open", "crossing", "moving")
-#: Every world family compared.
-WORLDS = (*SHIPPED, "traps")
 
 #: The compared variants: a label and the overrides that make it. Without ``+sep`` a field
 #: planner flies without UAV-UAV separation (the paper's model); ``+sep`` keeps the world's own

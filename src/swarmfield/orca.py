@@ -108,8 +108,7 @@ class ORCA(Planner):
             self.sim.set_agent_radius(i, float(radius[i]))
             self.sim.set_agent_max_speed(i, float(self.v_max[i]))
         self._obstacle_agents = []
-        circles = scenario.world.at(0.0)
-        for j, c in zip(self.moving, _moving_circles(circles, self.moving), strict=True):
+        for j, c in zip(self.moving, _moving_circles(scenario.world, self.moving), strict=True):
             agent = self.sim.add_agent(tuple(c))
             self.sim.set_agent_radius(agent, float(scenario.obstacles[j].shape.radius))
             self.sim.set_agent_max_speed(agent, 1e9)
@@ -133,12 +132,12 @@ class ORCA(Planner):
             sim.set_agent_position(i, tuple(X[i]))
             sim.set_agent_velocity(i, tuple(flown[i]))
             sim.set_agent_pref_velocity(i, tuple(preferred[i]))
-        if self.moving.size:
+        motion = self.scenario.world.motion
+        if motion is not None and self.moving.size:
             here = _moving_circles(self.world, self.moving)
-            ahead = _moving_circles(self.scenario.world.at(t + self.dt), self.moving)
-            for agent, p, v in zip(
-                self._obstacle_agents, here, (ahead - here) / self.dt, strict=True
-            ):
+            shift = motion.displacement(t + self.dt) - motion.displacement(t)
+            velocity = shift[self.moving] / self.dt
+            for agent, p, v in zip(self._obstacle_agents, here, velocity, strict=True):
                 sim.set_agent_position(agent, tuple(p))
                 sim.set_agent_velocity(agent, tuple(v))
                 sim.set_agent_pref_velocity(agent, tuple(v))

@@ -138,8 +138,8 @@ def test_a_start_inside_a_polygon_is_refused():
 
 def test_too_many_uavs_or_pairs_are_refused():
     data = copy.deepcopy(PAPER_41)
-    data["uavs"]["start"] = [[float(i), -5.0] for i in range(10_001)]
-    with pytest.raises(ScenarioError, match=r"uavs\.start: List should have at most 10000 items"):
+    data["uavs"]["start"] = [[float(i), -5.0] for i in range(100_001)]
+    with pytest.raises(ScenarioError, match=r"uavs\.start: List should have at most 100000 items"):
         scenario_from_dict(data)
     n = 5000
     data = copy.deepcopy(PAPER_41)
@@ -147,11 +147,26 @@ def test_too_many_uavs_or_pairs_are_refused():
     data["formation"] = {"goal": [50, 11], "edges": [[i, i + 1] for i in range(1, n)]}
     data["planner"].update(h=[1.0], tau=[1.0])
     data["sim"]["t_max"] = 0.05
+    square = [[0, 0], [0.1, 0], [0.1, 0.1], [0, 0.1]]
     data["obstacles"] = [
-        {"circle": {"center": [60.0 + i % 20, 20.0 + i // 20], "radius": 0.1}} for i in range(401)
+        {"polygon": {"vertices": [[60.0 + i % 20 + x, 20.0 + i // 20 + y] for x, y in square]}}
+        for i in range(101)
     ]
-    with pytest.raises(ScenarioError, match=r"5000 UAVs x 401 obstacles .* over the limit"):
+    with pytest.raises(ScenarioError, match=r"5000 UAVs x 404 polygon edges .* over the limit"):
         scenario_from_dict(data)
+
+
+def test_a_culled_query_with_too_many_contacts_stops_with_an_error(monkeypatch):
+    """Circles are culled, so their count is not capped; a reach that takes in too many
+    pairs is refused before their memory is spent."""
+    from swarmfield import geometry
+
+    monkeypatch.setattr(geometry, "MAX_CONTACTS", 1000)
+    world = geometry.World([geometry.Circles(np.zeros((50, 2)) + 0.5, np.full(50, 0.1))], 2)
+    X = np.zeros((100, 2)) + 5.0
+    assert world.query(X, 1.0).uav.size == 0
+    with pytest.raises(ScenarioError, match=r"planner.rho0: 5,000 UAV-obstacle pairs .*1,000"):
+        world.query(X, 10.0)
 
 
 # --- property-based: random damage to a real scenario -----------------------------------

@@ -50,6 +50,7 @@ def test_laplacian_without_cut_links_drops_them():
     cut = np.array([True, False, False, False, True, False])  # links 1-2 and 3-4
     kept = [e for e, c in zip(PAPER_EDGES, cut, strict=True) if not c]
     want = topology.laplacian(topology.adjacency(5, kept)).toarray()
-    np.testing.assert_array_equal(f.laplacian_without(cut), want)
+    np.testing.assert_array_equal(f.laplacian_without(cut).toarray(), want)
     assert want[0, 1] == 0 and want[0, 3] == -1
-    np.testing.assert_array_equal(f.laplacian_without(np.zeros(6, dtype=bool)), f.laplacian)
+    uncut = f.laplacian_without(np.zeros(6, dtype=bool)).toarray()
+    np.testing.assert_array_equal(uncut, f.laplacian.toarray())

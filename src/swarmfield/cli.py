@@ -237,7 +237,7 @@ def _print_summary(result: Result) -> None:
         f"min UAV distance {'-' if sep is None else f'{sep:.3g}'}  "
         f"collisions {s['collisions']}  "
         f"reformation {'-' if reform is None else f'{reform:.4g} s'}  "
-        f"wall {s['wall_time_s']:.2f} s"
+        f"wall {s['wall_time_s']:.2f} s ({s['engine']})"
     )
 
 

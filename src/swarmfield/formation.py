@@ -9,9 +9,6 @@ import scipy.sparse as sp
 
 from swarmfield import topology
 
-#: Below this many UAVs the Laplacian is kept dense; sparse products cost more than they save.
-DENSE_BELOW = 64
-
 
 @dataclass(frozen=True)
 class Formation:
@@ -31,11 +28,9 @@ class Formation:
     offsets: np.ndarray
     edges: np.ndarray
     adjacency: sp.csr_array = field(init=False, repr=False)
-    laplacian: sp.csr_array | np.ndarray = field(init=False, repr=False)
+    laplacian: sp.csr_array = field(init=False, repr=False)
     directed_edges: np.ndarray = field(init=False, repr=False)
-    _cut_laplacians: dict[bytes, sp.csr_array | np.ndarray] = field(
-        init=False, repr=False, default_factory=dict
-    )
+    _cut_laplacians: dict[bytes, sp.csr_array] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         n = self.offsets.shape[0]
@@ -43,7 +38,9 @@ class Formation:
         lap = topology.laplacian(a)
         set_ = object.__setattr__
         set_(self, "adjacency", a)
-        set_(self, "laplacian", lap.toarray() if n < DENSE_BELOW else lap)
+        # Sparse at every size: its product sums each row in index order, which the compiled
+        # engine repeats to the bit (a dense BLAS product may not).
+        set_(self, "laplacian", lap)
         coo = a.tocoo()
         set_(self, "directed_edges", np.stack([coo.row, coo.col], axis=1).astype(np.intp))
 
@@ -52,13 +49,13 @@ class Formation:
         """Number of UAVs."""
         return self.offsets.shape[0]
 
-    def laplacian_without(self, cut: np.ndarray) -> sp.csr_array | np.ndarray:
+    def laplacian_without(self, cut: np.ndarray) -> sp.csr_array:
         """The Laplacian with the links flagged in ``cut`` (``(E,)``, rows of ``edges``)
         removed; each distinct cut is built once."""
         key = np.packbits(cut).tobytes()
         if key not in self._cut_laplacians:
             lap = topology.laplacian(topology.adjacency(self.n, self.edges[~cut]))
-            self._cut_laplacians[key] = lap.toarray() if self.n < DENSE_BELOW else lap
+            self._cut_laplacians[key] = lap
         return self._cut_laplacians[key]
 
     def targets(self, X: np.ndarray) -> np.ndarray:

@@ -7,6 +7,13 @@ away from the obstacle. The nearest boundary point of eq. 6, ``X_obs``, is then
 into :class:`Contacts`, the UAV-obstacle pairs within an influence radius, which is all the
 potential fields need.
 
+The dense answer (:meth:`Shape.signed_distance`, every UAV against every obstacle) is the
+specification. A shape with many obstacles asked about many UAVs is searched instead: its
+obstacles' bounding spheres sit in a k-d tree (:class:`scipy.spatial.cKDTree`), and only the
+pairs the spheres cannot rule out are measured exactly, so a step's memory grows with the
+contacts, not with ``n x m`` (:data:`DENSE_PAIRS` sets the switch). Both paths measure a pair
+with the same arithmetic, so they give the same contacts, distances and clearances.
+
 Shapes group several obstacles when that vectorizes (``Circles`` holds every circle or sphere of a
 scenario); obstacles are numbered globally in scenario order. A world whose obstacles move
 (:mod:`swarmfield.motion`) answers for ``t = 0`` and gives a still world for any other time with
@@ -20,16 +27,25 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from scipy.spatial import cKDTree
 from shapely.geometry import Point as ShapelyPoint
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.geometry import box as shapely_box
 
+from swarmfield.culling import SphereIndex, least_per_row
 from swarmfield.motion import Motion
 
 #: Smallest advance of :meth:`World.segments_clear`, as a fraction of the clearance asked for.
 SEGMENT_LEAST_ADVANCE = 0.25
 #: Vertices of the polygon that stands in for a grown circle in :meth:`Circles.outlines`.
 CIRCLE_OUTLINE_VERTICES = 32
+#: A shape is searched through a k-d tree of its bounding spheres when a query would measure
+#: more UAV-obstacle pairs than this densely (and it holds more than one obstacle); below it,
+#: the dense ``(n, m)`` distances are faster (``benchmarks/scale.py`` measures the switch).
+DENSE_PAIRS = 4096
+#: Most UAV-obstacle pairs a culled query may find within its reach in one step (their
+#: arrays take about 50 bytes each); more stops the run with an error naming ``rho0``.
+MAX_CONTACTS = 20_000_000
 
 
 class Shape(Protocol):
@@ -41,16 +57,22 @@ class Shape(Protocol):
     3. ``normal(X, which)``: for ``(p, d)`` points and ``(p,)`` local obstacle indices, the unit
        gradient of the signed distance, ``(p, d)``; a zero vector where it is undefined.
     4. ``bounds()``: ``(lo, hi)``, each ``(d,)``, a box containing the shape.
-    5. ``elements(X, rho, radius)``: the repulsion elements closer than ``radius``, as
-       ``(uav, local obstacle, distance, normal)`` arrays; ``rho`` is ``signed_distance(X)``.
-       For convex shapes an element is the obstacle itself at its signed distance (eq. 9's
-       nearest point); a polygon may split into its edges (see :class:`Polygon`).
+    5. ``elements(X, uav, which, rho, radius)``: the repulsion elements closer than
+       ``radius``, as ``(uav, local obstacle, distance, normal)`` arrays, given the
+       UAV-obstacle pairs ``(uav, which)`` with signed distance ``rho < radius``, sorted by
+       UAV, then obstacle. For convex shapes an element is the obstacle itself at its signed
+       distance (eq. 9's nearest point); a polygon may split into its edges (see
+       :class:`Polygon`).
     6. ``outlines(margin)``: 2D only, each obstacle grown by ``margin`` as a shapely polygon
        that contains the grown shape (for shortest-path estimates, :mod:`swarmfield.paths`).
     7. ``crossed(start, end)``: ``(p, count)``, whether each straight segment ``start -> end``
        (``(p, d)`` each) meets each obstacle (closed sets: touching counts), exactly.
     8. ``moved(offset)``: the same shape with obstacle ``j`` translated by ``offset[j]``
        (``(count, d)``), for moving obstacles.
+    9. ``pair_distance(X, which)``: ``(p,)`` signed distances of the ``(p, d)`` points to the
+       obstacles ``which`` ``(p,)``, computed as ``signed_distance`` computes them.
+    10. ``spheres()``: ``(centres (count, d), radii (count,))``, a sphere around each
+        obstacle, for culling.
     """
 
     dim: int
@@ -62,7 +84,13 @@ class Shape(Protocol):
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
 
-    def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements: ...
+    def elements(
+        self, X: np.ndarray, uav: np.ndarray, which: np.ndarray, rho: np.ndarray, radius: float
+    ) -> Elements: ...
+
+    def pair_distance(self, X: np.ndarray, which: np.ndarray) -> np.ndarray: ...
+
+    def spheres(self) -> tuple[np.ndarray, np.ndarray]: ...
 
     def outlines(self, margin: float) -> list[ShapelyPolygon]: ...
 
@@ -74,10 +102,18 @@ class Shape(Protocol):
 Elements = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-def _nearest_elements(shape: Shape, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
-    """Each obstacle of ``shape`` closer than ``radius`` is one element at its signed distance."""
-    i, j = np.nonzero(rho < radius)
-    return i, j, rho[i, j], shape.normal(X[i], j)
+def _nearest_elements(
+    shape: Shape, X: np.ndarray, uav: np.ndarray, which: np.ndarray, rho: np.ndarray
+) -> Elements:
+    """Each obstacle of ``shape`` closer than the radius is one element at its signed distance."""
+    return uav, which, rho, shape.normal(X[uav], which)
+
+
+def _length(v: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last axis, summed in axis order (as ``np.linalg.norm`` and the
+    compiled engine sum; ``einsum`` may not); the one formula of every distance here, so the
+    dense, the culled and the compiled paths agree to the bit."""
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
 
 
 def _unit(v: np.ndarray, norm: np.ndarray) -> np.ndarray:
@@ -105,8 +141,13 @@ class Circles:
         self.count, self.dim = self.centers.shape
 
     def signed_distance(self, X: np.ndarray) -> np.ndarray:
-        diff = X[:, None, :] - self.centers[None, :, :]
-        return np.sqrt(np.einsum("nmd,nmd->nm", diff, diff)) - self.radii
+        return _length(X[:, None, :] - self.centers[None, :, :]) - self.radii
+
+    def pair_distance(self, X: np.ndarray, which: np.ndarray) -> np.ndarray:
+        return _length(X - self.centers[which]) - self.radii[which]
+
+    def spheres(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.centers, self.radii
 
     def normal(self, X: np.ndarray, which: np.ndarray) -> np.ndarray:
         v = X - self.centers[which]
@@ -119,8 +160,10 @@ class Circles:
         r = self.radii[:, None]
         return (self.centers - r).min(axis=0), (self.centers + r).max(axis=0)
 
-    def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
-        return _nearest_elements(self, X, rho, radius)
+    def elements(
+        self, X: np.ndarray, uav: np.ndarray, which: np.ndarray, rho: np.ndarray, radius: float
+    ) -> Elements:
+        return _nearest_elements(self, X, uav, which, rho)
 
     def crossed(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
         """The point of each segment nearest each centre is within the radius."""
@@ -166,11 +209,19 @@ class Boxes:
             return np.abs(X[:, None, :] - self.centers[None]) - self.half[None]
         return np.abs(X - self.centers[which]) - self.half[which]
 
+    @staticmethod
+    def _from_excess(q: np.ndarray) -> np.ndarray:
+        """Signed distance from per-axis excesses ``(..., d)``."""
+        return _length(np.maximum(q, 0.0)) + np.minimum(q.max(axis=-1), 0.0)
+
     def signed_distance(self, X: np.ndarray) -> np.ndarray:
-        q = self._excess(X)
-        outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
-        inside = np.minimum(q.max(axis=-1), 0.0)
-        return outside + inside
+        return self._from_excess(self._excess(X))
+
+    def pair_distance(self, X: np.ndarray, which: np.ndarray) -> np.ndarray:
+        return self._from_excess(self._excess(X, which))
+
+    def spheres(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.centers, _length(self.half)
 
     def normal(self, X: np.ndarray, which: np.ndarray) -> np.ndarray:
         q = self._excess(X, which)
@@ -192,8 +243,10 @@ class Boxes:
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self.lows.min(axis=0), self.highs.max(axis=0)
 
-    def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
-        return _nearest_elements(self, X, rho, radius)
+    def elements(
+        self, X: np.ndarray, uav: np.ndarray, which: np.ndarray, rho: np.ndarray, radius: float
+    ) -> Elements:
+        return _nearest_elements(self, X, uav, which, rho)
 
     def crossed(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
         """Slab test: the parameter ranges in which the segment is inside each axis's slab
@@ -286,6 +339,14 @@ class Polygon:
         _, dist = self._nearest_on_boundary(X)
         return np.where(self._inside(X), -dist, dist)[:, None]
 
+    def pair_distance(self, X: np.ndarray, which: np.ndarray) -> np.ndarray:
+        return self.signed_distance(X)[:, 0]
+
+    def spheres(self) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = self.bounds()
+        centre = (lo + hi) / 2
+        return centre[None], np.array([_length(self.vertices - centre).max()])
+
     def normal(self, X: np.ndarray, which: np.ndarray) -> np.ndarray:
         foot, dist = self._nearest_on_boundary(X)
         sign = np.where(self._inside(X), -1.0, 1.0)
@@ -297,16 +358,17 @@ class Polygon:
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self.vertices.min(axis=0), self.vertices.max(axis=0)
 
-    def elements(self, X: np.ndarray, rho: np.ndarray, radius: float) -> Elements:
+    def elements(
+        self, X: np.ndarray, uav: np.ndarray, which: np.ndarray, rho: np.ndarray, radius: float
+    ) -> Elements:
         if self.field == "nearest":
-            return _nearest_elements(self, X, rho, radius)
-        near = np.flatnonzero(rho[:, 0] < radius)
-        gap, d2 = self._edge_gaps(X[near])
-        sign = np.where(rho[near, 0] < 0, -1.0, 1.0)
+            return _nearest_elements(self, X, uav, which, rho)
+        gap, d2 = self._edge_gaps(X[uav])
+        sign = np.where(rho < 0, -1.0, 1.0)
         i, e = np.nonzero(d2 < radius**2)
         dist = np.sqrt(d2[i, e])
         normal = sign[i, None] * _unit(gap[i, e], dist)
-        return near[i], np.zeros_like(i), sign[i] * dist, normal
+        return uav[i], np.zeros_like(i), sign[i] * dist, normal
 
     def crossed(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
         """The segment starts inside, or meets an edge (orientation test; touching and
@@ -380,6 +442,7 @@ class World:
         self.offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
         self.n_obstacles = int(self.offsets[-1])
         self._snapshots: dict[float, World] = {}
+        self._indexes: dict[int, SphereIndex] = {}
 
     @property
     def moving(self) -> bool:
@@ -431,15 +494,72 @@ class World:
             return np.zeros((X.shape[0], 0))
         return np.concatenate([s.signed_distance(X) for s in self.shapes], axis=1)
 
+    def _index(self, k: int, n: int) -> SphereIndex | None:
+        """The k-d tree of shape ``k`` when a query of ``n`` points should use one (built once
+        per world), else ``None`` for the dense path."""
+        shape = self.shapes[k]
+        if shape.count < 2 or n * shape.count <= DENSE_PAIRS:
+            return None
+        if k not in self._indexes:
+            self._indexes[k] = SphereIndex(shape)
+        return self._indexes[k]
+
+    def nearest_obstacle(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each point's nearest obstacle (scenario index, ties to the lowest) and its signed
+        distance, ``(n,)`` each: ``argmin`` and ``min`` of :meth:`signed_distance`, culled
+        where that is faster. Requires at least one obstacle."""
+        which = np.zeros(X.shape[0], dtype=np.intp)
+        rho = np.full(X.shape[0], np.inf)
+        for k, (shape, offset) in enumerate(zip(self.shapes, self.offsets, strict=False)):
+            index = self._index(k, X.shape[0])
+            if index is None:
+                dist = shape.signed_distance(X)
+                local = np.argmin(dist, axis=1)
+                here = dist[np.arange(X.shape[0]), local]
+            else:
+                local, here = index.nearest(X)
+            closer = here < rho
+            which[closer] = local[closer] + offset
+            rho[closer] = here[closer]
+        return which, rho
+
+    def clearance(self, X: np.ndarray) -> np.ndarray:
+        """``(n,)``: each point's smallest signed distance to any obstacle (``inf`` with
+        none)."""
+        if self.n_obstacles == 0:
+            return np.full(X.shape[0], np.inf)
+        return self.nearest_obstacle(X)[1]
+
     def query(self, X: np.ndarray, radius: float) -> Contacts:
-        """Repulsion elements with ``rho < radius``, their normals, and every UAV's clearance."""
+        """Repulsion elements with ``rho < radius``, their normals, and every UAV's clearance.
+
+        Each shape is answered densely or through its k-d tree (:meth:`_index`); the two give
+        the same elements in the same order. A UAV's clearance comes from its pairs when it
+        has one (the nearest obstacle is then among them), else from a nearest search.
+        """
         n = X.shape[0]
         uav, obstacle, dist, normal = [], [], [], []
         clearance = np.full(n, np.inf)
-        for shape, offset in zip(self.shapes, self.offsets, strict=False):
-            rho = shape.signed_distance(X)
-            np.minimum(clearance, rho.min(axis=1), out=clearance)
-            i, j, rho_ij, normal_ij = shape.elements(X, rho, radius)
+        uavs = None
+        for k, (shape, offset) in enumerate(zip(self.shapes, self.offsets, strict=False)):
+            index = self._index(k, n)
+            if index is None:
+                rho = shape.signed_distance(X)
+                np.minimum(clearance, rho.min(axis=1), out=clearance)
+                i, j = np.nonzero(rho < radius)
+                rho_ij = rho[i, j]
+            else:
+                uavs = cKDTree(X) if uavs is None else uavs
+                i, j, rho_ij = index.pairs(X, uavs, radius, MAX_CONTACTS)
+                lone = np.ones(n, dtype=bool)
+                lone[i] = False
+                if i.size:
+                    rows, least, _ = least_per_row(i, rho_ij, j)
+                    clearance[rows] = np.minimum(clearance[rows], least)
+                if lone.any():
+                    rows = np.flatnonzero(lone)
+                    clearance[rows] = np.minimum(clearance[rows], index.nearest(X[rows])[1])
+            i, j, rho_ij, normal_ij = shape.elements(X, i, j, rho_ij, radius)
             if i.size:
                 uav.append(i)
                 obstacle.append(j + offset)
@@ -481,8 +601,8 @@ class World:
         active = np.arange(start.shape[0])
         while active.size:
             along = np.minimum(done[active], length[active])
-            room = self.signed_distance(start[active] + along[:, None] * direction[active])
-            room = room.min(axis=1) - clearance
+            room = self.clearance(start[active] + along[:, None] * direction[active])
+            room = room - clearance
             clear[active[room <= 0]] = False
             finished = done[active] >= length[active]
             done[active] += np.maximum(room, least[active])
@@ -502,9 +622,7 @@ class World:
 
         Requires at least one obstacle.
         """
-        dist = self.signed_distance(X)
-        which = np.argmin(dist, axis=1)
-        rho = dist[np.arange(X.shape[0]), which]
+        which, rho = self.nearest_obstacle(X)
         normal = np.zeros_like(X)
         for shape, offset in zip(self.shapes, self.offsets, strict=False):
             mine = (which >= offset) & (which < offset + shape.count)

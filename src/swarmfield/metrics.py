@@ -179,4 +179,5 @@ def summary(result: Result) -> dict[str, Any]:
         "diverged_step": result.diverged_step,
         "events": result.events,
         "wall_time_s": result.wall_time_s,
+        "engine": result.engine,
     }

@@ -143,5 +143,5 @@ class ORCA(Planner):
                 sim.set_agent_pref_velocity(agent, tuple(v))
         sim.do_step()
         u = np.array([sim.get_agent_velocity(i).to_tuple() for i in range(X.shape[0])])
-        clearance = self.world.signed_distance(X).min(axis=1, initial=np.inf)
+        clearance = self.world.clearance(X)
         return Step(u, preferred, goals, clearance, clearance < self.params.rho0)

@@ -83,7 +83,7 @@ def shortest_paths(
     straight = np.linalg.norm(ends - starts, axis=1)
     if world.n_obstacles == 0:
         return straight
-    clearance = world.signed_distance(np.vstack([starts, ends])).min(axis=1)
+    clearance = world.clearance(np.vstack([starts, ends]))
     margin = float(min(margin, 0.5 * clearance.min()))
     merged = unary_union([o for s in world.shapes for o in s.outlines(margin)])
     core = merged.buffer(-_GRAZE)

@@ -64,6 +64,8 @@ class Result:
         Planner events (escapes and the like).
     wall_time_s
         Seconds the simulation took.
+    engine
+        ``numpy`` or ``compiled``: the engine that ran it (``sim.engine``).
     """
 
     scenario: Scenario
@@ -84,6 +86,7 @@ class Result:
     diverged_step: int | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
     wall_time_s: float = 0.0
+    engine: str = "numpy"
     _summary: dict[str, Any] | None = field(default=None, init=False, repr=False, compare=False)
 
     ARRAYS = ("t", "X", "u", "force", "goals", "in_zone", "path_length")
@@ -154,6 +157,7 @@ class Result:
             diverged_step=summary.diverged_step,
             events=summary.events,
             wall_time_s=summary.wall_time_s,
+            engine=summary.engine,
             **arrays,
         )
 
@@ -196,6 +200,7 @@ class _SavedSummary(BaseModel):
     diverged_step: Annotated[int, Field(ge=0)] | None
     events: list[dict[str, Any]]
     wall_time_s: Annotated[float, Field(ge=0)]
+    engine: Literal["numpy", "compiled"] = "numpy"
 
     @field_validator("status")
     @classmethod

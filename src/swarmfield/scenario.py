@@ -58,7 +58,7 @@ from swarmfield.motion import Motion, Track
 from swarmfield.yamlio import MAX_DEPTH, check_size, parse_yaml, read_yaml
 
 #: Most UAVs in one scenario.
-MAX_UAVS = 10_000
+MAX_UAVS = 100_000
 #: Most Euler steps in one run (``sim.t_max / sim.dt``).
 MAX_STEPS = 2_000_000
 #: Most UAV-steps in one run (steps times UAVs).
@@ -66,7 +66,8 @@ MAX_UAV_STEPS = 20_000_000
 #: Most values one recorded time series may hold (frames x UAVs x axes; 80 MB of floats), and
 #: the most the escape's stall window may hold.
 MAX_RECORDED_VALUES = 10_000_000
-#: Most UAV-obstacle pairs (a polygon counts once per edge) the fields evaluate each step.
+#: Most UAV-edge pairs of polygons the fields evaluate each step (polygons are measured
+#: densely; circles and boxes are culled, :data:`swarmfield.geometry.MAX_CONTACTS`).
 MAX_PAIRS = 2_000_000
 #: Most steps of ``planner.escape.step`` one look-ahead or one traced escape arc may take.
 MAX_ESCAPE_STEPS = 10_000
@@ -123,6 +124,7 @@ class SimSettings(_Section):
     max_step: Positive | None = None
     min_clearance: Positive | None = None
     record_every: Count = 1
+    engine: Literal["auto", "numpy", "compiled"] = "auto"
 
 
 class UAVs(_Section):
@@ -507,11 +509,11 @@ def _check_work(sc: Scenario) -> None:
             f"sim.record_every: {values:.3g} recorded values (frames x UAVs x axes), over the "
             f"limit of {MAX_RECORDED_VALUES:,}; set it to {least} or more"
         )
-    elements = sc.field_elements
-    if n * elements > MAX_PAIRS:
+    edges = sum(len(o.polygon.vertices) for o in sc.obstacles if o.polygon is not None)
+    if n * edges > MAX_PAIRS:
         raise ScenarioError(
-            f"obstacles: {n} UAVs x {elements} obstacles (polygon edges counted) = "
-            f"{n * elements:,} pairs per step, over the limit of {MAX_PAIRS:,}"
+            f"obstacles: {n} UAVs x {edges} polygon edges = "
+            f"{n * edges:,} pairs per step, over the limit of {MAX_PAIRS:,}"
         )
     window = sc.planner.escape.window / sim.dt
     if window * n * d > MAX_RECORDED_VALUES:
@@ -604,6 +606,13 @@ def _check(sc: Scenario) -> None:
     from swarmfield.planners import PLANNERS
 
     PLANNERS[sc.planner.name].check(sc)
+    if sc.sim.engine == "compiled":
+        from swarmfield import compiled
+
+        compiled.require()
+        reason = compiled.unsupported(sc)
+        if reason is not None:
+            raise ScenarioError(f"sim.engine: compiled cannot run this scenario: {reason}")
 
 
 def _check_motion(motion: MotionSpec, d: int, where: str) -> None:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -41,9 +42,34 @@ GUARD_ITERATIONS = 32
 #: How far below its floor the guard lets a UAV come in one step (so a UAV at its floor can
 #: still move away: the room it has doubles with every sphere-tracing iteration).
 GUARD_SLACK = 1e-9
+#: ``progress`` is called this many times over ``t_max``.
+PROGRESS_STEPS = 200
 
 
-def _scene_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+def describe_stop(reason: str, t: float, step: int, **detail: Any) -> tuple[Status, str]:
+    """The status and message of a stop, for both engines.
+
+    ``reason`` is ``obstacle`` (``uav``, 0-based, and ``how``), ``bodies`` (``pair``),
+    ``goal``, ``timeout`` (``t_max``, ``deviation``), ``velocity`` or ``blew_up``.
+    """
+    if reason == "obstacle":
+        return Status.COLLISION, f"UAV {detail['uav'] + 1} {detail['how']} an obstacle by t={t:.6g}"
+    if reason == "bodies":
+        i, j = detail["pair"]
+        return Status.COLLISION, f"UAVs {i + 1} and {j + 1} overlap at t={t:.6g}"
+    if reason == "goal":
+        return Status.GOAL_REACHED, f"goal reached at t={t:.6g}"
+    if reason == "timeout":
+        return (
+            Status.TIMEOUT,
+            f"t_max={detail['t_max']:g} reached, deviation {detail['deviation']:.3g}",
+        )
+    if reason == "velocity":
+        return Status.DIVERGED, f"non-finite velocity at step {step} (t={t:.6g})"
+    return Status.DIVERGED, f"state blew up at step {step} (t={t:.6g})"
+
+
+def scene_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """The scenario's extent grown by :data:`BLOWUP_FACTOR` scene sizes, for blow-up tests."""
     lo, hi = scenario.extent()
     margin = BLOWUP_FACTOR * (float(np.max(hi - lo)) + 1.0)
@@ -72,7 +98,7 @@ def guard_steps(
         if active.size == 0:
             break
         here = X[active] + travelled[active, None] * direction
-        room = world.signed_distance(here).min(axis=1) - floor[active]
+        room = world.clearance(here) - floor[active]
         moving = room > 1e-12 * (1.0 + length[active])
         travelled[active] = np.minimum(travelled[active] + np.maximum(room, 0.0), length[active])
         keep = moving & (travelled[active] < length[active])
@@ -92,13 +118,18 @@ def _tunnelled(world: World, X: np.ndarray, dX: np.ndarray, clearance: np.ndarra
     long = np.flatnonzero(reach & (clearance > 0))
     if long.size:
         end = X[long] + dX[long]
-        hit = world.crossed(X[long], end) & (world.signed_distance(end).min(axis=1) > 0)
+        hit = world.crossed(X[long], end) & (world.clearance(end) > 0)
         out[long[hit]] = True
     return out
 
 
 def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Result:
-    """Run a scenario to its stop.
+    """Run a scenario to its stop, in the engine ``sim.engine`` names.
+
+    ``numpy`` is this module's loop, the specification; ``compiled`` is
+    :mod:`swarmfield.compiled` (the same steps, compiled; refused for what it does not
+    cover); ``auto`` takes the compiled engine when it covers the scenario and numba is
+    installed, else numpy. ``Result.engine`` says which ran.
 
     Parameters
     ----------
@@ -112,10 +143,20 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     Result
         The recorded run; identical for the same scenario and seed.
     """
+    from swarmfield import compiled  # it builds on this module
+
+    engine = scenario.sim.engine
+    if engine == "compiled" or (engine == "auto" and compiled.unsupported(scenario) is None):
+        return compiled.simulate_compiled(scenario, progress)
+    return simulate_numpy(scenario, progress)
+
+
+def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Result:
+    """:func:`simulate` in the numpy engine, whatever ``sim.engine`` says."""
     wall0 = time.perf_counter()
     sim = scenario.sim
     planner = make_planner(scenario, np.random.default_rng(scenario.seed))
-    lo, hi = _scene_box(scenario)
+    lo, hi = scene_box(scenario)
     X = scenario.start.copy()
     n, d = X.shape
     max_steps = round(sim.t_max / sim.dt)
@@ -160,19 +201,17 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             if (inside.any() or crossed.any()) and sim.collision == "stop":
                 uav = int(np.argmax(inside | crossed))
                 how = "entered" if inside[uav] else "passed through"
-                status, message = Status.COLLISION, f"UAV {uav + 1} {how} an obstacle by t={t:.6g}"
+                status, message = describe_stop("obstacle", t, k, uav=uav, how=how)
             elif pair is not None and sim.collision == "stop":
-                status = Status.COLLISION
-                message = f"UAVs {pair[0] + 1} and {pair[1] + 1} overlap at t={t:.6g}"
+                status, message = describe_stop("bodies", t, k, pair=pair)
             elif deviation < sim.tol:
-                status, message = Status.GOAL_REACHED, f"goal reached at t={t:.6g}"
+                status, message = describe_stop("goal", t, k)
             elif k >= max_steps:
-                status, message = (
-                    Status.TIMEOUT,
-                    f"t_max={sim.t_max:g} reached, deviation {deviation:.3g}",
+                status, message = describe_stop(
+                    "timeout", t, k, t_max=sim.t_max, deviation=deviation
                 )
             elif not np.isfinite(velocity).all():
-                status, message = Status.DIVERGED, f"non-finite velocity at step {k} (t={t:.6g})"
+                status, message = describe_stop("velocity", t, k)
                 diverged_step = k
 
             if status is not None or k % sim.record_every == 0:
@@ -197,7 +236,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             clearance = (
                 step.clearance
                 if not ahead.n_obstacles or not scenario.world.moving
-                else ahead.signed_distance(X).min(axis=1)
+                else ahead.clearance(X)
             )
             if sim.min_clearance is not None:
                 level = sim.min_clearance + scenario.radius
@@ -208,11 +247,14 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                 min_clearance = min(min_clearance, 0.0)
             X = X + dX
             k += 1
-            if progress is not None and (200 * k) // max_steps > (200 * (k - 1)) // max_steps:
+            if (
+                progress is not None
+                and (PROGRESS_STEPS * k) // max_steps > (PROGRESS_STEPS * (k - 1)) // max_steps
+            ):
                 progress(k * sim.dt)
             if not (np.isfinite(X).all() and (X >= lo).all() and (X <= hi).all()):
                 t = round(k * sim.dt, 12)
-                status, message = Status.DIVERGED, f"state blew up at step {k} (t={t:.6g})"
+                status, message = describe_stop("blew_up", t, k)
                 diverged_step = k
                 break
             path += np.linalg.norm(dX, axis=1)

@@ -207,6 +207,7 @@ def run_row(data: dict[str, Any], overrides: list[str], source: str) -> dict[str
         "worst_path_ratio": None if ratios is None else max(ratios),
         "min_obstacle_clearance": s["min_obstacle_clearance"],
         "wall_time_s": s["wall_time_s"],
+        "engine": s["engine"],
     }
 
 
@@ -316,6 +317,7 @@ _NULLABLE = {
     "min_obstacle_clearance": "double",
     "min_uav_gap": "double",
     "wall_time_s": "double",
+    "engine": "string",
 }
 
 

@@ -52,7 +52,7 @@ def _on_grid(scenario: Scenario, points: np.ndarray) -> tuple[np.ndarray, np.nda
         u, f = leader_field(scenario, part)
         U.append(u)
         F.append(f)
-        clearance.append(scenario.world.signed_distance(part).min(axis=1, initial=np.inf))
+        clearance.append(scenario.world.clearance(part))
     return np.concatenate(U), np.concatenate(F), np.concatenate(clearance)
 
 
@@ -86,7 +86,7 @@ def local_minima(scenario: Scenario, resolution: int = 200, margin: float = 2.0)
     goal = scenario.formation_model.goal
 
     def energy(x: np.ndarray) -> float:
-        if scenario.world.n_obstacles and scenario.world.signed_distance(x[None]).min() <= 0:
+        if scenario.world.clearance(x[None])[0] <= 0:
             return np.inf
         return float(leader_field(scenario, x[None])[0][0])
 

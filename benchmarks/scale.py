@@ -1,0 +1,196 @@
+"""Engine benchmarks: ``python benchmarks/scale.py [--repeats N] [--quick]``.
+
+Prints, all measured in this run on this machine:
+
+1. compilation: the first run in a new process with an empty numba cache, and with the cache
+   that run left (what every later process pays);
+2. the paper's five-UAV step (4.1 Group 1, sat, at the paper's dt = 5e-4): microseconds per
+   step in the numpy engine and the compiled one, and their ratio;
+3. ``reproduce table2`` (18 runs) in process, each engine;
+4. throughput in UAV-steps per second on seeded random worlds (``benchmarks/run.py``'s, built
+   vectorized here), n UAVs among m circles, planner ``aapf``, for the compiled engine, the
+   numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
+   fresh process per cell, imports included). ORCA flies the same worlds with the circles as
+   32-gon RVO2 obstacles, up to n x m = 1e6 and for a tenth of the steps.
+
+Each figure is a median over ``--repeats`` runs; compare figures of one run of this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+HERE = Path(__file__).resolve().parent
+SCENARIOS = HERE.parent / "src" / "swarmfield" / "scenarios"
+#: ORCA is measured up to this n x m, for a tenth of the steps (its m 32-gon obstacles make a
+#: step slow).
+ORCA_LIMIT = 10**6
+
+
+def world(n: int, m: int, steps: int, seed: int = 0) -> dict:
+    """n UAVs scattered over a square, m circles among them (none within 0.2 of a UAV), the
+    goal far away; speeds capped at 5 and a clearance guard of 0.05, so no run blows up."""
+    rng = np.random.default_rng(seed)
+    side = max(10.0, 2.0 * np.sqrt(n + m))
+    start = rng.uniform(0, side, size=(n, 2))
+    start[0] = [side / 2, side / 2]
+    tree = cKDTree(start)
+    centres, radii = np.zeros((0, 2)), np.zeros(0)
+    while len(centres) < m:
+        c = rng.uniform(0, side, size=(2 * (m - len(centres)) + 8, 2))
+        r = rng.uniform(0.1, 0.3, size=len(c))
+        ok = tree.query(c)[0] > r + 0.2
+        centres, radii = np.vstack([centres, c[ok]])[:m], np.concatenate([radii, r[ok]])[:m]
+    return {
+        "name": f"scale-n{n}-m{m}",
+        "sim": {
+            "dt": 1e-4,
+            "t_max": steps * 1e-4,
+            "collision": "record",
+            "record_every": steps,
+            "min_clearance": 0.05,
+        },
+        "uavs": {"start": start.tolist(), "gamma": 1.0, "v_max": 5.0},
+        "formation": {
+            "goal": [side * 20, side / 2],
+            "offsets": (start[0] - start).tolist(),
+            "edges": [[i, i + 1] for i in range(1, n)],
+        },
+        "obstacles": [
+            {"circle": {"center": c, "radius": r}}
+            for c, r in zip(centres.tolist(), radii.tolist(), strict=True)
+        ],
+        "planner": {"name": "aapf", "k_att0": 3, "k_rep": 3, "rho0": 3, "h": 1.7, "tau": 4},
+    }
+
+
+def cell(n: int, m: int, engine: str, steps: int, repeats: int) -> dict:
+    """One throughput cell, in this process: median UAV-steps/s and the peak RSS."""
+    import resource
+
+    from swarmfield.scenario import scenario_from_dict
+    from swarmfield.simulate import simulate
+
+    data = world(n, m, steps)
+    if engine == "orca":
+        data["planner"] = {"name": "orca"}
+    else:
+        data["sim"]["engine"] = engine
+    sc = scenario_from_dict(data)
+    simulate(sc)  # the first run of a process loads the compiled code
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = simulate(sc)
+        times.append(time.perf_counter() - t0)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return {"rate": n * r.steps / statistics.median(times), "peak_mib": peak, "steps": r.steps}
+
+
+def in_subprocess(args: list[str], env: dict | None = None) -> dict:
+    out = subprocess.run(
+        [sys.executable, __file__, *args], capture_output=True, text=True, env=env, check=True
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def first_run() -> dict:
+    """The first compiled run of a process: load, compile or read the cache, run."""
+    from swarmfield.scenario import load_scenario
+    from swarmfield.simulate import simulate
+
+    t0 = time.perf_counter()
+    simulate(load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.engine=compiled"]))
+    return {"seconds": time.perf_counter() - t0}
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="n and m up to 10,000")
+    parser.add_argument("--cell", nargs=4, metavar=("N", "M", "ENGINE", "STEPS"))
+    args = parser.parse_args()
+    if args.cell:
+        n, m, engine, steps = args.cell
+        print(json.dumps(cell(int(n), int(m), engine, int(steps), args.repeats)))
+        return
+    if os.environ.get("SWARMFIELD_FIRST_RUN"):
+        print(json.dumps(first_run()))
+        return
+
+    from swarmfield import reproduce
+    from swarmfield.scenario import load_scenario
+    from swarmfield.simulate import simulate, simulate_numpy
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "SWARMFIELD_FIRST_RUN": "1"}
+        cold = in_subprocess([], env)["seconds"]
+        warm = statistics.median(in_subprocess([], env)["seconds"] for _ in range(args.repeats))
+    print(f"compiled engine, first run of a process: {cold:.2f} s compiling into an empty cache,")
+    print(f"  {warm:.2f} s (median) once the cache holds it")
+
+    sc = load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.dt=5e-4"])
+    steps = simulate(sc).steps
+    fast = median_time(lambda: simulate(sc), args.repeats) / steps
+    spec = median_time(lambda: simulate_numpy(sc), args.repeats) / steps
+    print(f"\n4.1 Group 1 at dt = 5e-4 ({steps} steps of 5 UAVs):")
+    print(f"  numpy {spec * 1e6:.1f} us/step, compiled {fast * 1e6:.2f} us/step:", end=" ")
+    print(f"{spec / fast:.0f}x")
+
+    def table2() -> None:
+        reproduce.run_experiment("table2")
+
+    fast = median_time(table2, args.repeats)
+    reproduce.simulate = simulate_numpy
+    spec = median_time(table2, args.repeats)
+    reproduce.simulate = simulate
+    print(f"\nreproduce table2 (18 runs, in process): numpy {spec:.2f} s, compiled {fast:.2f} s")
+
+    print(f"\n{'n':>7} {'m':>7} {'compiled':>10} {'numpy':>10} {'orca':>10} "
+          f"{'compiled/numpy':>15} {'compiled/orca':>14} {'peak MiB c/n/o':>18}")  # fmt: skip
+    top = 10_000 if args.quick else 100_000
+    sizes = [(n, m) for n in (100, 1000, 10_000, 100_000) for m in (10, 1000, 100_000)]
+    sizes += [(1000, 100), (1000, 10_000), (100_000, 10_000)]
+    for n, m in sorted(set(sizes)):
+        if n > top or m > top:
+            continue
+        steps = max(2, min(50, 2_000_000 // n))
+        row = {}
+        for engine in ("compiled", "numpy", "orca"):
+            if engine == "orca" and n * m > ORCA_LIMIT:
+                row[engine] = None
+                continue
+            k = max(2, steps // 10) if engine == "orca" else steps
+            row[engine] = in_subprocess(
+                ["--cell", str(n), str(m), engine, str(k), "--repeats", str(args.repeats)]
+            )
+        rate = {e: "-" if v is None else f"{v['rate']:.3g}" for e, v in row.items()}
+        c = row["compiled"]["rate"]
+        ratio = {e: "-" if v is None else f"{c / v['rate']:.1f}x" for e, v in row.items()}
+        peaks = "/".join("-" if v is None else f"{v['peak_mib']:.0f}" for v in row.values())
+        print(f"{n:>7} {m:>7} {rate['compiled']:>10} {rate['numpy']:>10} {rate['orca']:>10} "
+              f"{ratio['numpy']:>15} {ratio['orca']:>14} {peaks:>18}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

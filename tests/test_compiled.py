@@ -1,0 +1,187 @@
+"""The compiled engine against the numpy specification: same runs, to 1e-9."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import SCENARIOS
+from swarmfield import compiled
+from swarmfield.errors import ScenarioError
+from swarmfield.scenario import load_scenario, scenario_from_dict
+from swarmfield.simulate import simulate, simulate_numpy
+from swarmfield.traps import trap_world
+
+pytest.importorskip("numba", reason="the compiled engine needs numba (extra 'fast')")
+
+sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
+from scale import world
+
+SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
+STILL = [name for name in SHIPPED if name != "example-moving"]
+
+
+def assert_same_run(scenario):
+    """The compiled run equals the numpy run: stop, counts, and every recorded array."""
+    fast = compiled.simulate_compiled(scenario)
+    spec = simulate_numpy(scenario)
+    assert (fast.status, fast.message, fast.steps) == (spec.status, spec.message, spec.steps)
+    assert (fast.collisions, fast.uav_collisions) == (spec.collisions, spec.uav_collisions)
+    assert fast.diverged_step == spec.diverged_step
+    np.testing.assert_array_equal(fast.t, spec.t)
+    np.testing.assert_array_equal(fast.in_zone, spec.in_zone)
+    for name in ("X", "u", "force", "goals", "path_length"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(spec, name), rtol=0, atol=1e-9)
+    assert fast.min_obstacle_clearance == pytest.approx(spec.min_obstacle_clearance, abs=1e-9)
+    return fast
+
+
+#: Runs in which a UAV chatters in a trap (no escape): there the flow is chaotic, and the
+#: last-bit differences of numpy's vectorized ``pow`` from the C library's (which the compiled
+#: code calls) grow by about 5 % a step, past 1e-9 after 1,000 to 13,000 steps. These are held
+#: to 1e-9 over their first 0.09 s and to the same stop over the whole run.
+CHAOTIC = {"example-3d-trap", "paper-4.3-bottom-open", "paper-4.3-left-open"}
+
+
+@pytest.mark.parametrize("planner", ["apf", "aapf"])
+@pytest.mark.parametrize("name", STILL)
+def test_every_still_shipped_scenario_runs_the_same(name, planner):
+    sets = [f"planner.name={planner}", "planner.separation=null", "sim.t_max=3"]
+    sc = load_scenario(SCENARIOS / f"{name}.yaml", sets)
+    assert compiled.unsupported(sc) is None
+    if planner == "aapf" and name in CHAOTIC:
+        whole = (compiled.simulate_compiled(sc), simulate_numpy(sc))
+        assert whole[0].status == whole[1].status and whole[0].steps == whole[1].steps
+        sc = load_scenario(SCENARIOS / f"{name}.yaml", [*sets, "sim.t_max=0.09"])
+    assert_same_run(sc)
+
+
+BASE = SCENARIOS / "paper-4.2-complex.yaml"
+OPTIONS = [
+    *[
+        [
+            f"planner.controller.s={s}",
+            f"planner.controller.phi={phi}",
+            f"planner.controller.mode={m}",
+        ]
+        for s in ("sign", "sat", "smooth")
+        for phi in ("linear", "finite-time", "fixed-time")
+        for m in ("componentwise", "direction")
+    ],
+    ["planner.adaptive_gain=both"],
+    ["planner.adaptive_gain=goal"],
+    ["uavs.v_max=3"],
+    ["uavs.v_max=[3, 4, 5, 6, 7]", "uavs.a_max=20"],
+    ["sim.max_step=0.0005"],
+    ["sim.min_clearance=0.3"],
+    ["sim.collision=record", "planner.k_rep=0.01"],
+    ["uavs.radius=0.6"],  # bodies overlap: a pair collision stops the run
+    ["uavs.radius=0.6", "sim.collision=record"],
+    ["sim.record_every=7"],
+    ["sim.dt=0.02"],  # coarse: a step passes through an obstacle
+    ["planner.k_att0=1e8", "sim.t_max=1"],  # blows up
+]
+
+
+@pytest.mark.parametrize("planner", ["apf", "aapf"])
+@pytest.mark.parametrize("options", OPTIONS, ids=lambda o: ",".join(o))
+def test_every_option_runs_the_same(options, planner):
+    assert_same_run(load_scenario(BASE, [f"planner.name={planner}", *options]))
+
+
+def test_stops_of_every_kind_are_exercised():
+    """The option table reaches every stop the engine can report (so the table tests them)."""
+    seen = set()
+    for options in OPTIONS:
+        r = compiled.simulate_compiled(load_scenario(BASE, ["planner.name=aapf", *options]))
+        seen.add((r.status.value, r.message.split(" ")[1] if r.message[:3] == "UAV" else ""))
+        seen.add(r.message.split(" at")[0] if r.diverged_step is not None else r.status.value)
+    assert {"goal_reached", "collision", "timeout", "state blew up"} <= seen
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("planner", ["apf", "aapf"])
+def test_seeded_random_worlds_run_the_same(seed, planner):
+    data = world(20, 40, 50, seed=seed)
+    data["planner"]["name"] = planner
+    data["sim"]["t_max"] = 0.2
+    assert_same_run(scenario_from_dict(data))
+
+
+def test_a_circle_trap_without_escape_runs_the_same():
+    _, data = trap_world(seed=3, index=3)  # 47 circles
+    data["planner"]["name"] = "aapf"
+    del data["planner"]["escape"]
+    data["sim"]["t_max"] = 0.5
+    assert_same_run(scenario_from_dict(data))
+
+
+def test_progress_is_reported_where_the_numpy_loop_reports_it():
+    sc = load_scenario(BASE, ["planner.name=aapf", "sim.t_max=0.0137", "sim.dt=1e-4"])
+    fast, spec = [], []
+    compiled.simulate_compiled(sc, progress=fast.append)
+    simulate_numpy(sc, progress=spec.append)
+    assert fast == spec and len(fast) > 0
+
+
+def test_auto_picks_the_compiled_engine_only_where_it_can():
+    sc = load_scenario(SCENARIOS / "paper-4.1-group1.yaml")
+    assert sc.sim.engine == "auto" and compiled.unsupported(sc) is None
+    assert simulate(sc).engine == "compiled"
+    assert (
+        simulate(load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.engine=numpy"])).engine
+        == "numpy"
+    )
+    trap = load_scenario(SCENARIOS / "example-3d-trap.yaml", ["sim.t_max=0.01"])
+    assert "dsa-aapf" in compiled.unsupported(trap)
+    assert simulate(trap).engine == "numpy"
+
+
+@pytest.mark.parametrize(
+    ("name", "sets", "reason"),
+    [
+        ("example-3d-trap.yaml", [], "planner dsa-aapf is not compiled"),
+        ("example-open.yaml", ["planner.name=aapf"], "planner.separation is not compiled"),
+        ("example-moving.yaml", ["planner.name=aapf", "planner.separation=null"], "moves"),
+    ],
+)
+def test_compiled_engine_refuses_what_it_does_not_cover(name, sets, reason):
+    refusal = rf"sim.engine: compiled cannot run this scenario: .*{reason}"
+    with pytest.raises(ScenarioError, match=refusal):
+        load_scenario(SCENARIOS / name, [*sets, "sim.engine=compiled"])
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    [
+        ("paper-4.2-complex", ["planner.name=aapf"]),
+        ("paper-4.2-complex", ["planner.name=apf", "sim.min_clearance=0.3", "sim.dt=0.002"]),
+        ("example-3d", ["planner.name=apf"]),
+        ("example-3d-trap", ["planner.name=apf", "sim.t_max=2"]),  # boxes
+    ],
+    ids=lambda s: f"{s[0]}:{','.join(s[1])}",
+)
+def test_grid_culled_runs_equal_the_numpy_runs(scenario, monkeypatch):
+    """With every query culled, the kernel's grid (and numpy's k-d tree) fly the same run."""
+    from swarmfield import geometry
+
+    monkeypatch.setattr(geometry, "DENSE_PAIRS", 0)
+    name, sets = scenario
+    sc = load_scenario(SCENARIOS / f"{name}.yaml", [*sets, "planner.separation=null"])
+    assert compiled.obstacle_arrays(sc)[11][2] == 1.0  # the grid is in use
+    assert_same_run(sc)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_grid_culled_random_worlds_run_the_same(seed, monkeypatch):
+    from swarmfield import geometry
+
+    monkeypatch.setattr(geometry, "DENSE_PAIRS", 0)
+    data = world(30, 300, 50, seed=seed)
+    data["sim"]["t_max"] = 0.05
+    # UAVs far outside the obstacles' grid take the dense clearance.
+    data["uavs"]["start"][1] = [-500.0, 3.0]
+    assert_same_run(scenario_from_dict(data))

@@ -11,7 +11,7 @@ Prints, all measured in this run on this machine:
    vectorized here), n UAVs among m circles, planner ``aapf``, for the compiled engine, the
    numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
    fresh process per cell, imports included). ORCA flies the same worlds with the circles as
-   32-gon RVO2 obstacles, up to n x m = 1e6 and for a tenth of the steps.
+   32-gon RVO2 obstacles, up to n x m = 1e6 and for two steps.
 
 Each figure is a median over ``--repeats`` runs; compare figures of one run of this script.
 """
@@ -33,7 +33,7 @@ from scipy.spatial import cKDTree
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = HERE.parent / "src" / "swarmfield" / "scenarios"
-#: ORCA is measured up to this n x m, for a tenth of the steps (its m 32-gon obstacles make a
+#: ORCA is measured up to this n x m, for two steps (its m 32-gon obstacles make a
 #: step slow).
 ORCA_LIMIT = 10**6
 
@@ -180,7 +180,7 @@ def main() -> None:
             if engine == "orca" and n * m > ORCA_LIMIT:
                 row[engine] = None
                 continue
-            k = max(2, steps // 10) if engine == "orca" else steps
+            k = 2 if engine == "orca" else steps
             row[engine] = in_subprocess(
                 ["--cell", str(n), str(m), engine, str(k), "--repeats", str(args.repeats)]
             )

@@ -185,3 +185,17 @@ def test_grid_culled_random_worlds_run_the_same(seed, monkeypatch):
     # UAVs far outside the obstacles' grid take the dense clearance.
     data["uavs"]["start"][1] = [-500.0, 3.0]
     assert_same_run(scenario_from_dict(data))
+
+
+def test_threads_change_nothing(monkeypatch):
+    """The field computed in chunks of UAVs over the threads equals the one-thread run."""
+    data = world(300, 400, 50, seed=4)
+    data["sim"]["t_max"] = 0.02
+    sc = scenario_from_dict(data)
+    monkeypatch.setattr(compiled, "PARALLEL_FROM", 10**9)
+    one = compiled.simulate_compiled(sc)
+    monkeypatch.setattr(compiled, "PARALLEL_FROM", 0)
+    many = compiled.simulate_compiled(sc)
+    assert (one.status, one.steps) == (many.status, many.steps)
+    for name in ("X", "u", "force", "path_length"):
+        np.testing.assert_array_equal(getattr(many, name), getattr(one, name))

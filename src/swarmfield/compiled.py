@@ -47,6 +47,11 @@ except ImportError:  # pragma: no cover - exercised where the extra is absent
 PLANNER_CODES = {"apf": 0, "aapf": 1}
 DIRECTION_CODES = {"sign": 0, "sat": 1, "smooth": 2}
 SHAPING_CODES = {"linear": 0, "finite-time": 1, "fixed-time": 2}
+#: From this many UAVs on, a step's field is computed on all threads (below it, starting the
+#: threads costs more than they save); ``benchmarks/scale.py`` measures both sides.
+PARALLEL_FROM = 256
+#: Chunks of UAVs per thread, so an uneven chunk does not hold the others up.
+CHUNKS_PER_THREAD = 4
 #: Stop codes of the kernel; 0 while running.
 RUNNING, HIT_OBSTACLE, HIT_UAV, GOAL, TIMEOUT, BAD_VELOCITY, BLEW_UP = range(7)
 
@@ -293,16 +298,12 @@ def _limit(v, cap):
 
 
 @_jit
-def _field(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, buf, fp, ip, gamma, h, tau,
-           goals, clearance, in_zone, force):  # fmt: skip
-    """The resultant (eq. 10) at ``X`` into ``force``, with targets, clearances and zones."""
-    n, d = X.shape
+def _field_rows(lo, hi, X, Y, goals, lap_ptr, lap_idx, lap_val, obs, buf, fp, ip, h, tau,
+                clearance, in_zone, force):  # fmt: skip
+    """:func:`_field` for the UAVs ``lo..hi-1``, with scratch arrays of their own."""
+    d = X.shape[1]
     planner, gain_goal_only = ip[0], ip[1]
     k0, k_rep, rho0, b, rho_g_thr = fp[0], fp[1], fp[2], fp[3], fp[4]
-    for i in range(n):
-        for a in range(d):
-            goals[i, a] = X[0, a] - offsets[i, a] if i > 0 else goal[a]
-    Y = X + offsets
     normal = np.zeros(d)
     rep = np.zeros(d)
     rel = np.zeros(d)
@@ -312,7 +313,7 @@ def _field(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, buf, fp, ip, gamma,
     h_cell, on = obs[11][0], obs[11][2]
     mc = cc.shape[0]
     m = mc + bc.shape[0]
-    for i in range(n):
+    for i in range(lo, hi):
         for a in range(d):
             rel[a] = X[i, a] - goals[i, a]
         rho_g = _norm(rel)
@@ -372,6 +373,43 @@ def _field(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, buf, fp, ip, gamma,
 
 
 @_jit
+def _field(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, bufs, fp, ip, h, tau,
+           goals, clearance, in_zone, force):  # fmt: skip
+    """The resultant (eq. 10) at ``X`` into ``force``, with targets, clearances and zones;
+    from ``ip[10]`` UAVs on, in ``bufs.shape[0]`` chunks of UAVs over the threads (each UAV's
+    row is computed alone, so the threads change nothing in the result)."""
+    n, d = X.shape
+    for i in range(n):
+        for a in range(d):
+            goals[i, a] = X[0, a] - offsets[i, a] if i > 0 else goal[a]
+    Y = X + offsets
+    if n >= ip[10]:
+        _field_chunks(X, Y, goals, lap_ptr, lap_idx, lap_val, obs, bufs, fp, ip, h, tau,
+                      clearance, in_zone, force)  # fmt: skip
+    else:
+        _field_rows(0, n, X, Y, goals, lap_ptr, lap_idx, lap_val, obs, bufs[0], fp, ip, h, tau,
+                    clearance, in_zone, force)  # fmt: skip
+
+
+def _parallel(fn: Callable) -> Callable:
+    return fn if numba is None else numba.njit(cache=True, parallel=True)(fn)
+
+
+_prange = range if numba is None else numba.prange
+
+
+@_parallel
+def _field_chunks(X, Y, goals, lap_ptr, lap_idx, lap_val, obs, bufs, fp, ip, h, tau,
+                  clearance, in_zone, force):  # fmt: skip
+    """:func:`_field_rows` over ``bufs.shape[0]`` chunks of UAVs, in parallel."""
+    n = X.shape[0]
+    chunks = bufs.shape[0]
+    for ch in _prange(chunks):
+        _field_rows(ch * n // chunks, (ch + 1) * n // chunks, X, Y, goals, lap_ptr, lap_idx,
+                    lap_val, obs, bufs[ch], fp, ip, h, tau, clearance, in_zone, force)  # fmt: skip
+
+
+@_jit
 def _control(force, gamma, ip, u):
     """Eq. 19 with a Table 1 controller, into ``u``."""
     n, d = force.shape
@@ -391,10 +429,16 @@ def _control(force, gamma, ip, u):
 
 
 @_jit
+def _floor(clear, level):
+    """The guard's floor for a UAV at clearance ``clear`` (:func:`simulate.guard_steps`)."""
+    return min(level, max(clear, 0.0)) - GUARD_SLACK
+
+
+@_jit
 def _guard(x, dx, clear, level, obs, cell, buf):
     """One UAV's step shortened as :func:`swarmfield.simulate.guard_steps` does."""
     length = _norm(dx)
-    floor = min(level, max(clear, 0.0)) - GUARD_SLACK
+    floor = _floor(clear, level)
     if length <= clear - floor:
         return
     travelled = 0.0
@@ -454,12 +498,13 @@ def _run(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, fp, ip,
     resultant = np.empty((n, d))
     u = np.empty((n, d))
     n_obst = obs[1].shape[0] + obs[2].shape[0]
-    buf = np.empty(max(n_obst, 1), dtype=np.int64)
+    bufs = np.empty((ip[11], max(n_obst, 1)), dtype=np.int64)
+    buf = bufs[0]
     cell = np.zeros(3, dtype=np.int64)
     while counters[0] < k_stop:
         k = counters[0]
-        _field(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, buf, fp, ip, gamma, h,
-               tau, goals, clearance, in_zone, resultant)  # fmt: skip
+        _field(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, bufs, fp, ip, h, tau, goals,
+               clearance, in_zone, resultant)  # fmt: skip
         if ip[0] == 1:  # eq. 17
             if counters[7] == 0:
                 smoothed[:] = resultant
@@ -535,7 +580,9 @@ def _run(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, fp, ip,
         for i in range(n):
             if max_step > 0:
                 _limit(dX[i], max_step)
-            if min_clear >= 0:
+            # Most steps are shorter than the room they have: tested here, the guard's call
+            # (not inlined, so costly) is made only for the others.
+            if min_clear >= 0 and _norm(dX[i]) > clearance[i] - _floor(clearance[i], level[i]):
                 _guard(X[i], dX[i], clearance[i], level[i], obs, cell, buf)
             for a in range(d):
                 big = max(big, abs(dX[i, a]))
@@ -681,6 +728,8 @@ def simulate_compiled(
             int(sim.collision == "stop"),
             int(v_max is not None),
             int(a_max is not None),
+            PARALLEL_FROM,
+            CHUNKS_PER_THREAD * numba.get_num_threads(),
         ],
         dtype=np.int64,
     )

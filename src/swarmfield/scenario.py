@@ -515,8 +515,10 @@ def _check_work(sc: Scenario) -> None:
             f"obstacles: {n} UAVs x {edges} polygon edges = "
             f"{n * edges:,} pairs per step, over the limit of {MAX_PAIRS:,}"
         )
+    from swarmfield.planners import PLANNERS
+
     window = sc.planner.escape.window / sim.dt
-    if window * n * d > MAX_RECORDED_VALUES:
+    if "escape" in PLANNERS[sc.planner.name].uses and window * n * d > MAX_RECORDED_VALUES:
         raise ScenarioError(
             f"planner.escape.window: {window:.3g} steps of sim.dt x {n} UAVs x {d} axes is over "
             f"the limit of {MAX_RECORDED_VALUES:,} values; shorten the window or raise sim.dt"
@@ -700,17 +702,18 @@ def _check_clear(
 ) -> None:
     """Each named point clear of ``world`` by its radius; ``number`` maps the world's obstacles
     to the scenario's numbers (``None``: the same)."""
-    dist = world.signed_distance(np.array([p for _, p, _ in named]))
-    for (where, point, r), row in zip(named, dist, strict=True):
-        k = int(np.argmin(row))
+    which, rho = world.nearest_obstacle(np.array([p for _, p, _ in named]))
+    radius = np.array([r for _, _, r in named])
+    bad = np.flatnonzero(rho <= radius)
+    if bad.size:
+        (where, point, r), k, dist = named[bad[0]], int(which[bad[0]]), float(rho[bad[0]])
         j = k if number is None else int(number[k])
-        if row[k] <= 0:
+        if dist <= 0:
             raise ScenarioError(f"{where}: {point.tolist()} is inside obstacles[{j}]")
-        if row[k] <= r:
-            raise ScenarioError(
-                f"{where}: {point.tolist()} is {row[k]:.3g} from obstacles[{j}], within the "
-                f"body radius {r:g} (uavs.radius)"
-            )
+        raise ScenarioError(
+            f"{where}: {point.tolist()} is {dist:.3g} from obstacles[{j}], within the "
+            f"body radius {r:g} (uavs.radius)"
+        )
 
 
 def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:

@@ -10,7 +10,8 @@ Prints, all measured in this run on this machine:
 4. throughput in UAV-steps per second on seeded random worlds (``benchmarks/run.py``'s, built
    vectorized here), n UAVs among m circles, planner ``aapf``, for the compiled engine, the
    numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
-   fresh process per cell, imports included). ORCA flies the same worlds with the circles as
+   fresh process per cell, imports included); runs of 200 steps (50 at n = 100,000), set-up
+   included. ORCA flies the same worlds with the circles as
    32-gon RVO2 obstacles, up to n x m = 1e6 and for two steps.
 
 Each figure is a median over ``--repeats`` runs; compare figures of one run of this script.
@@ -169,12 +170,13 @@ def main() -> None:
     print(f"\n{'n':>7} {'m':>7} {'compiled':>10} {'numpy':>10} {'orca':>10} "
           f"{'compiled/numpy':>15} {'compiled/orca':>14} {'peak MiB c/n/o':>18}")  # fmt: skip
     top = 10_000 if args.quick else 100_000
+    # n = m = 100,000 is over the scenario cap of 1,000,000 values.
     sizes = [(n, m) for n in (100, 1000, 10_000, 100_000) for m in (10, 1000, 100_000)]
-    sizes += [(1000, 100), (1000, 10_000), (100_000, 10_000)]
+    sizes = [*sizes[:-1], (1000, 100), (1000, 10_000), (100_000, 10_000)]
     for n, m in sorted(set(sizes)):
         if n > top or m > top:
             continue
-        steps = max(2, min(50, 2_000_000 // n))
+        steps = max(2, min(200, 5_000_000 // n))
         row = {}
         for engine in ("compiled", "numpy", "orca"):
             if engine == "orca" and n * m > ORCA_LIMIT:

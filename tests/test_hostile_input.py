@@ -84,13 +84,19 @@ def test_scalars_follow_yaml_1_2(text, value):
         ("uavs.start.²=[1, 2]", "uavs.start.² is not an index of the list"),
         ("uavs.start.\u0661=[1, 2]", "uavs.start.\u0661 is not an index of the list"),
         ("planner.escape.lookahead=1e9", "lookahead / step = 3.33e+09 steps"),
-        ("planner.escape.window=1e4", "planner.escape.window: 2e+07 steps of sim.dt x 5 UAVs"),
     ],
 )
 def test_values_are_strict(override, expected):
     with pytest.raises(ScenarioError) as err:
         load_scenario(GROUP1, [override])
     assert expected in str(err.value), str(err.value)
+
+
+def test_a_stall_window_is_capped_only_where_an_escape_keeps_one():
+    window = "planner.escape.window=1e4"
+    with pytest.raises(ScenarioError, match=r"planner.escape.window: 2e\+07 steps of sim.dt x 5"):
+        load_scenario(GROUP1, ["planner.name=dsa-aapf", window])
+    assert load_scenario(GROUP1, [window]).planner.name == "aapf"  # no escape, no window
 
 
 def test_the_step_cap_names_the_numbers_and_the_fix():

@@ -12,7 +12,9 @@ What it covers is :func:`unsupported`'s complement: the planners ``apf`` and ``a
 still circles, spheres and boxes. Escapes (``sa-apf``, ``dsa-aapf``), UAV-UAV separation,
 polygons and moving obstacles run in numpy; ``sim.engine: auto`` picks this engine whenever it
 can. Compiled functions are cached on disk (numba ``cache=True``), so only the first process
-after an install pays the compilation (:func:`warm_up` measures it).
+after an install pays the compilation (``benchmarks/scale.py`` measures both). From
+:data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads. See
+``docs/engines.md``.
 """
 
 from __future__ import annotations
@@ -47,8 +49,8 @@ except ImportError:  # pragma: no cover - exercised where the extra is absent
 PLANNER_CODES = {"apf": 0, "aapf": 1}
 DIRECTION_CODES = {"sign": 0, "sat": 1, "smooth": 2}
 SHAPING_CODES = {"linear": 0, "finite-time": 1, "fixed-time": 2}
-#: From this many UAVs on, a step's field is computed on all threads (below it, starting the
-#: threads costs more than they save); ``benchmarks/scale.py`` measures both sides.
+#: From this many UAVs on, a step's field is computed on all threads. Measured on 2 cores
+#: (m = 100): threads against one 0.9-1.2x from 64 to 256 UAVs, 1.6x at 512, 2.0x at 1,000.
 PARALLEL_FROM = 256
 #: Chunks of UAVs per thread, so an uneven chunk does not hold the others up.
 CHUNKS_PER_THREAD = 4

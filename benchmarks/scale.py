@@ -43,7 +43,7 @@ def world(n: int, m: int, steps: int, seed: int = 0) -> dict:
     """n UAVs scattered over a square, m circles among them (none within 0.2 of a UAV), the
     goal far away; speeds capped at 5 and a clearance guard of 0.05, so no run blows up."""
     rng = np.random.default_rng(seed)
-    side = max(10.0, 2.0 * np.sqrt(n + m))
+    side = float(max(10.0, 2.0 * np.sqrt(n + m)))
     start = rng.uniform(0, side, size=(n, 2))
     start[0] = [side / 2, side / 2]
     tree = cKDTree(start)

@@ -587,11 +587,13 @@ class World:
         :data:`SEGMENT_LEAST_ADVANCE` times ``clearance`` (or of the segment, when
         ``clearance`` is 0), so a segment that grazes a wall is settled in finitely many
         steps (an obstacle thinner than that advance could be missed). Memory does not grow
-        with the segment's length.
+        with the segment's length. With ``clearance`` 0 it is exact: not :meth:`crossed`.
         """
         clear = np.ones(start.shape[0], dtype=bool)
         if self.n_obstacles == 0:
             return clear
+        if clearance == 0.0:
+            return ~self.crossed(start, end)
         length = np.linalg.norm(end - start, axis=1)
         direction = np.divide(
             end - start, length[:, None], out=np.zeros_like(start), where=length[:, None] > 0

@@ -228,3 +228,16 @@ def test_a_segment_through_a_thin_wall_is_crossed_though_both_ends_are_outside()
     start, end = np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[10.0, 0.0], [4.9, 0.0]])
     assert (wall.signed_distance(np.vstack([start, end])) > 0).all()
     assert wall.crossed(start, end)[:, 0].tolist() == [True, False]
+
+
+def test_segments_clear_without_clearance_sees_a_wall_thinner_than_its_advance():
+    """Sphere tracing advances at least a quarter of the segment where it grazes a wall; with
+    no clearance asked for the answer is the exact crossing test, so a 0.01 cross wall behind
+    a grazed one is seen."""
+    walls = World(
+        [Boxes(np.array([[0.0, -1.0], [1.0, -5.0]]), np.array([[10.0, -0.005], [1.01, 5.0]]))],
+        dim=2,
+    )
+    start, end = np.array([[0.0, 0.0], [2.0, 0.0]]), np.array([[10.0, 0.0], [10.0, 0.0]])
+    np.testing.assert_array_equal(walls.segments_clear(start, end), [False, True])
+    np.testing.assert_array_equal(walls.segments_clear(start, end), ~walls.crossed(start, end))

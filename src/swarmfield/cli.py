@@ -267,6 +267,10 @@ def run(
     sc = load_scenario(scenario, sets)
     if out is not None:
         check_target(out, force)
+    from swarmfield import compiled  # imports numba, which only a run needs
+
+    if not quiet and compiled.chosen(sc) and not compiled.cached():
+        console.print("compiling the engine (once after an install; about half a minute)")
     with _progress(f"{sc.name} (simulated s)", quiet, runs=False) as bar:
         task = bar.add_task("sim", total=sc.sim.t_max)
         result = simulate(sc, progress=lambda t: bar.update(task, completed=t))

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -73,6 +74,24 @@ def unsupported(scenario: Scenario) -> str | None:
         if o.motion is not None:
             return f"obstacles[{k}] moves (not compiled)"
     return None
+
+
+def chosen(scenario: Scenario) -> bool:
+    """Whether :func:`swarmfield.simulate.simulate` runs ``scenario`` in this engine:
+    ``sim.engine: compiled``, or ``auto`` where :func:`unsupported` finds nothing."""
+    engine = scenario.sim.engine
+    return engine == "compiled" or (engine == "auto" and unsupported(scenario) is None)
+
+
+def cached() -> bool:
+    """Whether the kernel is compiled in this process or its machine code is on disk, so a
+    run starts at once (read from numba's cache index; ``True`` when that cannot be told)."""
+    if numba is None or _run.signatures:
+        return True
+    try:
+        return Path(_run._cache._cache_file._index_path).exists()
+    except AttributeError:  # another numba's cache layout
+        return True
 
 
 def require() -> None:

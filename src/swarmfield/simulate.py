@@ -145,8 +145,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     """
     from swarmfield import compiled  # it builds on this module
 
-    engine = scenario.sim.engine
-    if engine == "compiled" or (engine == "auto" and compiled.unsupported(scenario) is None):
+    if compiled.chosen(scenario):
         return compiled.simulate_compiled(scenario, progress)
     return simulate_numpy(scenario, progress)
 

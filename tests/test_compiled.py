@@ -173,7 +173,7 @@ def test_grid_culled_runs_equal_the_numpy_runs(scenario, monkeypatch):
     monkeypatch.setattr(geometry, "DENSE_PAIRS", 0)
     name, sets = scenario
     sc = load_scenario(SCENARIOS / f"{name}.yaml", [*sets, "planner.separation=null"])
-    assert compiled.obstacle_arrays(sc)[11][2] == 1.0  # the grid is in use
+    assert compiled.obstacle_arrays(sc)[10][2] == 1.0  # the grid is in use
     assert_same_run(sc)
 
 

@@ -94,12 +94,16 @@ def cached() -> bool:
         return True
 
 
-def require() -> None:
-    """Raise :class:`MissingExtraError` when numba is missing."""
+def check(scenario: Scenario) -> None:
+    """Refuse a scenario this engine cannot run: :class:`MissingExtraError` without numba, a
+    :class:`ScenarioError` naming what :func:`unsupported` found."""
     if numba is None:
         raise MissingExtraError(
             "the compiled engine needs the numba package: pip install 'swarmfield[fast]'"
         )
+    reason = unsupported(scenario)
+    if reason is not None:
+        raise ScenarioError(f"sim.engine: compiled cannot run this scenario: {reason}")
 
 
 def _jit(fn: Callable) -> Callable:
@@ -219,7 +223,7 @@ def _clearance(P, i, obs, c, buf):
     grid (or from outside it); else ring by ring of cells around it until no farther ring can
     hold a nearer one (cells of ring ``r + 1`` and beyond are ``r`` cell widths away)."""
     cc, cr, bc, bh = obs[0], obs[1], obs[2], obs[3]
-    origin, dims, start, items, grid_on = obs[6], obs[7], obs[8], obs[9], obs[11]
+    origin, dims, start, items, grid_on = obs[6], obs[7], obs[8], obs[9], obs[10]
     h, r_max, on = grid_on[0], grid_on[1], grid_on[2]
     mc = cc.shape[0]
     best = np.inf
@@ -331,7 +335,7 @@ def _field_rows(lo, hi, X, Y, goals, lap_ptr, lap_idx, lap_val, obs, buf, fp, ip
     cell = np.zeros(3, dtype=np.int64)
     cc, cr, bc, bh = obs[0], obs[1], obs[2], obs[3]
     origin, dims, start, items = obs[6], obs[7], obs[8], obs[9]
-    h_cell, on = obs[11][0], obs[11][2]
+    h_cell, on = obs[10][0], obs[10][2]
     mc = cc.shape[0]
     m = mc + bc.shape[0]
     for i in range(lo, hi):
@@ -522,6 +526,7 @@ def _run(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, fp, ip,
     bufs = np.empty((ip[11], max(n_obst, 1)), dtype=np.int64)
     buf = bufs[0]
     cell = np.zeros(3, dtype=np.int64)
+    level = min_clear + radii
     while counters[0] < k_stop:
         k = counters[0]
         _field(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, bufs, fp, ip, h, tau, goals,
@@ -596,7 +601,6 @@ def _run(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, fp, ip,
             reals[1] = deviation
             return
         dX = dt * u
-        level = min_clear + radii
         big = 0.0
         for i in range(n):
             if max_step > 0:
@@ -667,7 +671,7 @@ def grid(
 ) -> tuple[np.ndarray, ...]:
     """A uniform grid of the obstacles' bounding spheres (centre binned): origin, cells per
     axis (three, the last 1 in 2D), CSR cell starts and obstacle indices (ascending in each
-    cell), the radii, and ``[cell size, largest radius, in use]``. Cells are at least
+    cell), and ``[cell size, largest radius, in use]``. Cells are at least
     ``rho0`` plus the largest radius wide, so the 3^d cells around a UAV hold every obstacle
     within ``rho0`` of it; at most :data:`CELLS_PER_OBSTACLE` cells per obstacle."""
     m, d = centres.shape
@@ -675,7 +679,7 @@ def grid(
     dims = np.ones(3, dtype=np.int64)
     if not culled:
         empty = np.zeros(1, dtype=np.int64)
-        return origin, dims, empty, empty, radii, np.array([1.0, 0.0, 0.0])
+        return origin, dims, empty, empty, np.array([1.0, 0.0, 0.0])
     r_max = float(radii.max())
     h = rho0 + r_max
     origin[:d] = centres.min(axis=0)
@@ -692,7 +696,7 @@ def grid(
     flat = (padded[:, 0] * dims[1] + padded[:, 1]) * dims[2] + padded[:, 2]
     items = np.argsort(flat, kind="stable").astype(np.int64)
     start = np.searchsorted(flat[items], np.arange(dims.prod() + 1)).astype(np.int64)
-    return origin, dims, start, items, radii, np.array([h, r_max, 1.0])
+    return origin, dims, start, items, np.array([h, r_max, 1.0])
 
 
 def simulate_compiled(
@@ -708,10 +712,7 @@ def simulate_compiled(
     ScenarioError
         The scenario needs something the engine does not compile (:func:`unsupported`).
     """
-    require()
-    reason = unsupported(scenario)
-    if reason is not None:
-        raise ScenarioError(f"sim.engine: compiled cannot run this scenario: {reason}")
+    check(scenario)
     wall0 = time.perf_counter()
     sim, p = scenario.sim, scenario.planner
     X = scenario.start.copy()
@@ -765,8 +766,7 @@ def simulate_compiled(
     }
     lo, hi = scene_box(scenario)
     path = np.zeros(n)
-    state = [np.zeros((n, d)) for _ in range(2)]  # V, smoothed
-    X_before = np.zeros((n, d))
+    V, smoothed, X_before = np.zeros((n, d)), np.zeros((n, d)), np.zeros((n, d))
     inside_before = np.zeros(n, dtype=bool)
     crossed = np.zeros(n, dtype=bool)
     counters = np.zeros(9, dtype=np.int64)
@@ -777,8 +777,8 @@ def simulate_compiled(
         scenario.per_uav("h") if aapf else np.zeros(n),
         scenario.per_uav("tau") if aapf else np.zeros(n), scenario.radius,
         np.zeros(n) if v_max is None else v_max, np.zeros(n) if a_max is None else a_max,
-        lo, hi, path, *state, inside_before, crossed, X_before, counters, reals, rec["k"], rec["X"],
-        rec["u"], rec["force"], rec["goals"], rec["in_zone"],
+        lo, hi, path, V, smoothed, inside_before, crossed, X_before, counters, reals,
+        rec["k"], rec["X"], rec["u"], rec["force"], rec["goals"], rec["in_zone"],
     )  # fmt: skip
     # Pauses where the numpy loop reports progress, then the last step.
     stops = [max_steps + 1]

@@ -611,10 +611,7 @@ def _check(sc: Scenario) -> None:
     if sc.sim.engine == "compiled":
         from swarmfield import compiled
 
-        compiled.require()
-        reason = compiled.unsupported(sc)
-        if reason is not None:
-            raise ScenarioError(f"sim.engine: compiled cannot run this scenario: {reason}")
+        compiled.check(sc)
 
 
 def _check_motion(motion: MotionSpec, d: int, where: str) -> None:

@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import copy
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -60,3 +65,22 @@ def single_uav(start: list[float], goal: list[float], **planner: Any) -> dict[st
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+def interrupt_command(args: list[str], ready: Callable[[], bool]) -> tuple[int, str, float]:
+    """Run ``python -m swarmfield ARGS``, press Ctrl-C (SIGINT) once ``ready()`` holds (or
+    after a minute), and return its exit code, its stderr and how long it took to stop."""
+    child = subprocess.Popen(
+        [sys.executable, "-m", "swarmfield", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    deadline = time.monotonic() + 60
+    while not ready() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    start = time.monotonic()
+    child.send_signal(signal.SIGINT)
+    _, err = child.communicate(timeout=60)
+    return child.returncode, err, time.monotonic() - start

@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from conftest import make
+from conftest import interrupt_command, make
 from swarmfield import cli
 from swarmfield.cli import app
 from swarmfield.errors import RunFolderError
@@ -251,33 +251,13 @@ def test_sigkill_mid_save_leaves_the_old_run_or_the_new_one(tmp_path):
 
 def test_ctrl_c_stops_a_batch_fast_and_keeps_the_finished_rows(tmp_path):
     out = tmp_path / "bench"
-    child = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "swarmfield",
-            "bench",
-            "traps",
-            "--planners",
-            "dsa-aapf",
-            "--n",
-            "200",
-            "--jobs",
-            "2",
-            "--out",
-            str(out),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    args = ["bench", "traps", "--planners", "dsa-aapf", "--n", "200", "--jobs", "2"]
+    began = time.monotonic()
+    code, err, took = interrupt_command(
+        [*args, "--out", str(out)], lambda: time.monotonic() - began > 8.0
     )
-    time.sleep(8.0)
-    start = time.monotonic()
-    child.send_signal(signal.SIGINT)
-    _, err = child.communicate(timeout=60)
-    assert time.monotonic() - start < 3.0
-    assert child.returncode == 130, err
+    assert took < 3.0
+    assert code == 130, err
     rows = pq.read_table(out / "runs.parquet").num_rows
     assert 0 < rows < 200
     assert f"interrupted after {rows} of 200 runs; finished rows kept in --out" in err

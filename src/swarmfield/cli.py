@@ -172,6 +172,13 @@ ForceOpt = Annotated[
 ]
 
 
+class Executor(str, Enum):
+    """Where a sweep's runs go."""
+
+    local = "local"
+    dask = "dask"
+
+
 class Format(str, Enum):
     """Figure file formats."""
 
@@ -618,7 +625,7 @@ def _runs_table(title: str, summary: list[dict[str, Any]], by: tuple[str, ...]) 
     for t in summary:
         refused = f", {t['refused']} refused" if t["refused"] else ""
         table.add_row(
-            *(str(t[c]) for c in by),
+            *(escape(str(t[c])) for c in by),
             f"{t['reached']}/{t['runs']} ({100 * t['success_rate']:.1f} %){refused}",
             str(t["collisions"]),
             str(t["uav_collisions"]),
@@ -695,20 +702,179 @@ def compare(
 def bench_world(
     seed: Annotated[int, typer.Argument(min=0, help="Generator seed.")],
     index: Annotated[int, typer.Argument(min=0, help="World number.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Scenario file to write.")] = Path(
-        "trap.yaml"
-    ),
-    uavs: Annotated[int, typer.Option("--uavs", min=1, max=5, help="UAVs per formation.")] = 5,
+    family: Annotated[
+        str, typer.Option("--family", help="World family (see the README's world families).")
+    ] = "traps",
+    params: Annotated[
+        list[str] | None,
+        typer.Option("--param", help="A family parameter, key=value (e.g. density=2). Repeatable."),
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="Scenario file [default: FAMILY.yaml].")
+    ] = None,
+    uavs: Annotated[
+        int | None, typer.Option("--uavs", min=1, max=100, help="UAVs per formation.")
+    ] = None,
 ) -> None:
-    """Write generated trap world INDEX of SEED as a scenario file."""
+    """Write world INDEX of SEED of a world family as a scenario file."""
     from swarmfield.outdir import write_file
-    from swarmfield.traps import trap_world
-    from swarmfield.yamlio import dump_yaml
+    from swarmfield.worlds import generate
+    from swarmfield.yamlio import dump_yaml, parse_yaml
 
-    check_file(out, "--out", (".yaml", ".yml"))
-    spec, data = trap_world(seed, index, uavs)
-    write_file(out, dump_yaml(data).encode())
-    console.print(f"wrote {escape(str(out))} ({spec.construction} U opening {spec.opening})")
+    target = Path(f"{'trap' if family == 'traps' else family}.yaml") if out is None else out
+    check_file(target, "--out", (".yaml", ".yml"))
+    values: dict[str, Any] = {}
+    for item in params or []:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise OptionError(f"--param {item!r}: expected key=value")
+        values[key.strip()] = parse_yaml(text, f"--param {key.strip()}")
+    if uavs is not None:
+        values["uavs"] = uavs
+    data = generate(family, seed, index, values)
+    write_file(target, dump_yaml(data).encode())
+    console.print(f"wrote {escape(str(target))} ({escape(data['description'])})")
+
+
+@_command()
+def sweep(
+    spec: Annotated[
+        Path,
+        typer.Argument(
+            help="Sweep file, or a shipped sweep: traps, table2, forest-density.",
+            show_default=False,
+        ),
+    ],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Sweep folder (runs.parquet/, sweep.yaml).")
+    ],
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Finish the sweep in --out: run only its missing runs.")
+    ] = False,
+    executor: Annotated[
+        Executor, typer.Option("--executor", help="local: worker processes; dask: a Dask cluster.")
+    ] = Executor.local,
+    jobs: Annotated[
+        int | None,
+        typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores)."),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Address of a running Dask scheduler, tcp://HOST:PORT."),
+    ] = None,
+    by: Annotated[
+        str, typer.Option("--by", help="Columns the summary table groups by, comma-separated.")
+    ] = "planner",
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Run every combination a sweep file names, one row per run in OUT/runs.parquet.
+
+    Finished batches are kept as they come: Ctrl-C (or a crash) loses only the runs in flight,
+    and --resume runs only the missing ones.
+    """
+    from swarmfield import sweep as sweeps
+
+    study = sweeps.load_sweep(spec)
+    columns = [*sweeps.RUN_COLUMNS, *study.parameters, *sweeps.FIGURE_TYPES]
+    groups = tuple(_names("--by", by, columns))
+    if scheduler is not None and executor is not Executor.dask:
+        raise OptionError("--scheduler: needs --executor dask")
+    total = sweeps.count_runs(study)
+    state = sweeps.Progress(total=total, done=0, skipped=0)
+    with _progress(f"sweep {escape(study.spec.name)}", quiet) as bar:
+        task = bar.add_task("runs", total=total)
+
+        def advance(now: sweeps.Progress) -> None:
+            nonlocal state
+            state = now
+            bar.update(task, completed=now.done)
+
+        try:
+            state = sweeps.run_sweep(
+                study,
+                out,
+                resume=resume,
+                force=force,
+                executor=executor.value,
+                jobs=jobs,
+                scheduler=scheduler,
+                progress=advance,
+            )
+        except KeyboardInterrupt:
+            typer.echo(
+                f"interrupted after {state.done} of {total} runs; finished runs are kept in "
+                f"{out}; finish with: swarmfield sweep {spec} --out {out} --resume",
+                err=True,
+            )
+            raise typer.Exit(130) from None
+    if not quiet:
+        _sweep_summary(out, groups, f"{study.spec.name}: {total} runs")
+        kept = f", {state.skipped} kept from before" if state.skipped else ""
+        console.print(f"wrote {escape(str(out / sweeps.RUNS))} ({total} rows{kept})")
+
+
+def _sweep_summary(out: Path, by: tuple[str, ...], title: str) -> None:
+    from swarmfield.sweep import read_runs
+    from swarmfield.traps import bench_table
+
+    rows = read_runs(out).to_pylist()
+    missing = [c for c in by if rows and c not in rows[0]]
+    if missing:
+        raise OptionError(f"--by: unknown column {missing[0]!r}, columns are {list(rows[0])}")
+    console.print(_runs_table(f"{escape(title)} (median / p90)", bench_table(rows, by), by))
+
+
+@_command("sweep-table")
+def sweep_table(
+    folder: Annotated[Path, typer.Argument(help="A sweep folder.", show_default=False)],
+    by: Annotated[
+        str, typer.Option("--by", help="Columns to group by, comma-separated.")
+    ] = "planner",
+) -> None:
+    """Summarise a sweep folder's runs grouped by any columns (finished or not)."""
+    from swarmfield.sweep import read_runs
+
+    rows = read_runs(folder).num_rows
+    _sweep_summary(folder, tuple(p.strip() for p in by.split(",") if p.strip()), f"{rows} runs")
+
+
+@_command("sweep-plot")
+def sweep_plot(
+    folder: Annotated[Path, typer.Argument(help="A sweep folder.", show_default=False)],
+    x: Annotated[str, typer.Option("--x", help="Column along the x axis (a swept parameter).")],
+    y: Annotated[
+        str | None, typer.Option("--y", help="A second column: draws heat maps instead.")
+    ] = None,
+    metric: Annotated[
+        str,
+        typer.Option(
+            "--metric",
+            help="success (rate, 95 % Wilson interval) or a numeric column (median and "
+            "quartiles over the runs that reached the goal), e.g. t_end, leader_path_ratio.",
+        ),
+    ] = "success",
+    by: Annotated[
+        str, typer.Option("--by", help="One line (or heat map) per value of this column.")
+    ] = "planner",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Figure file [default: FOLDER/sweep-METRIC-X(-Y).png]."),
+    ] = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Draw success or a figure of a sweep against one parameter (lines) or two (heat maps)."""
+    from swarmfield.plot import save_figure
+    from swarmfield.plot.sweep import sweep_figure
+    from swarmfield.sweep import read_runs
+
+    name = f"sweep-{metric}-{x}" + (f"-{y}" if y else "") + ".png"
+    target = folder / name.replace("/", "_") if out is None else out
+    check_file(target, "--out", (".png", ".svg", ".pdf"))
+    fig = sweep_figure(read_runs(folder), x, y, metric, by)
+    save_figure(fig, target, dpi=110)
+    if not quiet:
+        console.print(f"wrote {escape(str(target))}")
 
 
 def main() -> None:

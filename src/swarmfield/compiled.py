@@ -805,7 +805,7 @@ def simulate_compiled(
         status, message = describe_stop("timeout", t, k, t_max=sim.t_max, deviation=float(reals[1]))
     else:
         status, message = describe_stop("velocity" if code == BAD_VELOCITY else "blew_up", t, k)
-    times = np.array([round(int(s) * sim.dt, 12) for s in rec["k"][:kept]])
+    times = np.array([round(s * sim.dt, 12) for s in rec["k"][:kept].tolist()])
     return Result(
         scenario=scenario,
         t=times,

@@ -44,3 +44,7 @@ class OutputError(SwarmfieldError):
 
 class MissingExtraError(SwarmfieldError, ImportError):
     """An optional package the request needs is not installed; the message names the extra."""
+
+
+class SweepError(SwarmfieldError, ValueError):
+    """A sweep file is invalid, or a sweep folder does not match the sweep asked for."""

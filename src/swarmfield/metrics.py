@@ -49,14 +49,13 @@ def min_uav_gap(X: np.ndarray, radii: np.ndarray) -> float | None:
             gap = np.linalg.norm(frame[i] - frame[j], axis=1) - radii[i] - radii[j]
             best = min(best, float(gap.min(initial=np.inf)))
         return best
-    iu = np.triu_indices(n, k=1)
-    sums = radii[iu[0]] + radii[iu[1]]
-    per_chunk = max(1, _PAIR_CHUNK // (n * n))
+    i, j = np.triu_indices(n, k=1)
+    sums = radii[i] + radii[j]
+    per_chunk = max(1, _PAIR_CHUNK // i.size)
     best = np.inf
     for s in range(0, frames, per_chunk):
-        block = X[s : s + per_chunk]
-        gap = block[:, :, None, :] - block[:, None, :, :]
-        d = np.sqrt(np.einsum("tijd,tijd->tij", gap, gap)[:, iu[0], iu[1]])
+        gap = X[s : s + per_chunk, i] - X[s : s + per_chunk, j]
+        d = np.sqrt(np.einsum("tpd,tpd->tp", gap, gap))
         best = min(best, float((d - sums).min()))
     return best
 

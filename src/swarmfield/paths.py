@@ -92,20 +92,21 @@ def shortest_paths(
     k = corners.shape[0]
     if k > MAX_CORNERS:
         raise ValueError(f"{k} obstacle corners, over the {MAX_CORNERS:,} the graph allows")
+    # One graph for every pair: corners both ways, each start to the corners it sees, the
+    # corners each end sees to it, and each start straight to its end where that is clear.
+    # Starts have no way in and ends no way out, so no path runs through another pair's.
+    p = starts.shape[0]
     i, j = np.triu_indices(k, 1)
     see = _visible(core, corners[i], corners[j])
     i, j = i[see], j[see]
-    out = np.empty(starts.shape[0])
-    for p, (s, e) in enumerate(zip(starts, ends, strict=True)):
-        nodes = np.vstack([corners, s, e])
-        ends_i = np.repeat([k, k + 1], k)
-        ends_j = np.tile(np.arange(k), 2)
-        see_end = _visible(core, nodes[ends_i], nodes[ends_j])
-        rows = np.concatenate([i, ends_i[see_end]])
-        cols = np.concatenate([j, ends_j[see_end]])
-        if _visible(core, s[None], e[None])[0]:
-            rows, cols = np.append(rows, k), np.append(cols, k + 1)
-        weight = np.linalg.norm(nodes[rows] - nodes[cols], axis=1)
-        graph = csr_array((weight, (rows, cols)), shape=(k + 2, k + 2))
-        out[p] = dijkstra(graph, directed=False, indices=k)[k + 1]
-    return out
+    pair, corner = np.repeat(np.arange(p), k), np.tile(np.arange(k), p)
+    from_start = _visible(core, starts[pair], corners[corner])
+    to_end = _visible(core, ends[pair], corners[corner])
+    direct = np.flatnonzero(_visible(core, starts, ends))
+    rows = np.concatenate([i, j, k + pair[from_start], corner[to_end], k + direct])
+    cols = np.concatenate([j, i, corner[from_start], k + p + pair[to_end], k + p + direct])
+    nodes = np.vstack([corners, starts, ends])
+    weight = np.linalg.norm(nodes[rows] - nodes[cols], axis=1)
+    graph = csr_array((weight, (rows, cols)), shape=(k + 2 * p, k + 2 * p))
+    dist = dijkstra(graph, directed=True, indices=k + np.arange(p))
+    return dist[np.arange(p), k + p + np.arange(p)]

@@ -95,7 +95,7 @@ PerUAV = Annotated[list[Positive], BeforeValidator(_as_list), Field(min_length=1
 PerUAVNonNegative = Annotated[list[NonNegative], BeforeValidator(_as_list), Field(min_length=1)]
 
 
-class _Section(BaseModel):
+class Section(BaseModel):
     """Base of every scenario section: frozen, strict types (no booleans or text where numbers
     belong, no numbers where text belongs), finite numbers only, unknown keys rejected."""
 
@@ -114,7 +114,7 @@ class _Section(BaseModel):
         return data
 
 
-class SimSettings(_Section):
+class SimSettings(Section):
     """The ``sim`` section: integration and stopping."""
 
     dt: Positive = 5e-4
@@ -127,7 +127,7 @@ class SimSettings(_Section):
     engine: Literal["auto", "numpy", "compiled"] = "auto"
 
 
-class UAVs(_Section):
+class UAVs(Section):
     """The ``uavs`` section."""
 
     start: Annotated[list[Point], Field(min_length=1, max_length=MAX_UAVS)]
@@ -137,7 +137,7 @@ class UAVs(_Section):
     a_max: PerUAV | None = None
 
 
-class FormationSpec(_Section):
+class FormationSpec(Section):
     """The ``formation`` section."""
 
     goal: Point
@@ -146,21 +146,21 @@ class FormationSpec(_Section):
     comm_range: Positive | None = None
 
 
-class CircleSpec(_Section):
+class CircleSpec(Section):
     """A circle (2D) or sphere (3D)."""
 
     center: Point
     radius: Positive
 
 
-class BoxSpec(_Section):
+class BoxSpec(Section):
     """An axis-aligned rectangle (2D) or box (3D) between two opposite corners."""
 
     min: Point
     max: Point
 
 
-class PolygonSpec(_Section):
+class PolygonSpec(Section):
     """A simple polygon, 2D only."""
 
     vertices: Annotated[list[Point], Field(min_length=3)]
@@ -170,7 +170,7 @@ class PolygonSpec(_Section):
 MAX_WAYPOINTS = 10_000
 
 
-class MotionSpec(_Section):
+class MotionSpec(Section):
     """``obstacles[k].motion``: a constant ``velocity`` or time-stamped ``waypoints``
     ``[t, x, y(, z)]`` of the obstacle's reference point (see :mod:`swarmfield.motion`)."""
 
@@ -190,7 +190,7 @@ class MotionSpec(_Section):
         return self
 
 
-class ObstacleSpec(_Section):
+class ObstacleSpec(Section):
     """One entry of ``obstacles``: exactly one shape key, and optionally its ``motion``."""
 
     circle: CircleSpec | None = None
@@ -217,7 +217,7 @@ class ObstacleSpec(_Section):
 SHAPE_KEYS = ("circle", "sphere", "box", "polygon")
 
 
-class ControllerSpec(_Section):
+class ControllerSpec(Section):
     """``planner.controller``: one of the Table 1 pairs and how eq. 19 applies it."""
 
     s: Literal["sign", "sat", "smooth"] = "sat"
@@ -225,7 +225,7 @@ class ControllerSpec(_Section):
     mode: Literal["componentwise", "direction"] = "componentwise"
 
 
-class EscapeSpec(_Section):
+class EscapeSpec(Section):
     """``planner.escape``: local-minimum detection and annealing (see :mod:`swarmfield.escape`).
 
     Angles are in degrees. Used by ``sa-apf`` and ``dsa-aapf``.
@@ -269,14 +269,14 @@ class EscapeSpec(_Section):
         return self
 
 
-class SeparationSpec(_Section):
+class SeparationSpec(Section):
     """``planner.separation``: repulsion between UAV bodies, :mod:`swarmfield.fields.separation`."""
 
     radius: Positive
     gain: Positive
 
 
-class OrcaSpec(_Section):
+class OrcaSpec(Section):
     """``planner.orca``: settings of the ORCA peer (:mod:`swarmfield.orca`), in seconds and
     scene units; ``neighbor_dist`` defaults to ``v_max * time_horizon`` plus two body radii."""
 
@@ -287,7 +287,7 @@ class OrcaSpec(_Section):
     approach_time: Positive = 0.25
 
 
-class PlannerSpec(_Section):
+class PlannerSpec(Section):
     """The ``planner`` section; defaults are the paper's section 4.2 values where it gives them."""
 
     name: str = "aapf"
@@ -319,7 +319,7 @@ class PlannerSpec(_Section):
         return self
 
 
-class Scenario(_Section):
+class Scenario(Section):
     """A whole scenario; build one with :func:`load_scenario` or :func:`scenario_from_dict`."""
 
     name: str = "scenario"
@@ -475,13 +475,15 @@ def _short_repr(value: Any, width: int = 40) -> str:
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
-def _format_validation_error(err: ValidationError) -> str:
+def validation_message(err: ValidationError, root: str = "scenario") -> str:
+    """One line naming the first invalid field of ``err`` and the problem (and how many more);
+    a problem of the whole mapping (an unknown key) is named after ``root``."""
     first = err.errors()[0]
     loc = first["loc"]
     msg = first["msg"].removeprefix("Value error, ")
     if first["type"].endswith(("_type", "_parsing")) and "input" in first:
         msg += f" (got {_short_repr(first['input'])})"
-    where = _format_location(loc) or "scenario"
+    where = _format_location(loc) or root
     more = len(err.errors()) - 1
     return f"{where}: {msg}" + (f" (and {more} more problem{'s' * (more > 1)})" if more else "")
 
@@ -728,7 +730,7 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
         sc = Scenario.model_validate(data)
         _check(sc)
     except ValidationError as err:
-        raise ScenarioError(f"{source}: {_format_validation_error(err)}") from None
+        raise ScenarioError(f"{source}: {validation_message(err)}") from None
     except ScenarioError as err:
         raise ScenarioError(f"{source}: {err}") from None
     return sc
@@ -738,15 +740,25 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     """Apply ``key.path=value`` overrides to raw scenario data (a deep copy is returned).
 
     Values are parsed as YAML scalars or lists (:func:`~swarmfield.yamlio.parse_yaml`), never
-    evaluated. Integer path parts (ASCII digits) index lists (``uavs.start.0=[1, 2]``). The
-    result is validated like a file.
+    evaluated, then set by :func:`set_values`. The result is validated like a file.
     """
-    out = copy.deepcopy(data)
+    values = []
     for item in overrides:
         path, sep, text = item.partition("=")
         if not sep or not path.strip():
             raise ScenarioError(f"--set {item!r}: expected key.path=value")
-        value = parse_yaml(text, f"--set {path}")
+        values.append((path, parse_yaml(text, f"--set {path}")))
+    return set_values(data, values)
+
+
+def set_values(data: dict[str, Any], values: list[tuple[str, Any]]) -> dict[str, Any]:
+    """Set ``(key.path, value)`` pairs in a deep copy of raw scenario data.
+
+    Integer path parts (ASCII digits) index lists (``uavs.start.0``); missing sections are
+    created. Errors name the path as ``--set`` does.
+    """
+    out = copy.deepcopy(data)
+    for path, value in values:
         node: Any = out
         parts = path.strip().split(".")
         if len(parts) > MAX_DEPTH:

@@ -193,21 +193,11 @@ def run_row(data: dict[str, Any], overrides: list[str], source: str) -> dict[str
     ratios = s["path_ratio"]
     return {
         "refused": None,
-        "status": s["status"],
-        "reached": s["reached"],
-        "t_end": s["t_end"],
-        "collisions": s["collisions"],
-        "uav_collisions": s["uav_collisions"],
-        "min_uav_gap": s["min_uav_gap"],
-        "escapes": s["escapes"],
-        "escape_failures": s["escape_failures"],
+        **{key: s[key] for key in SUMMARY_FIGURES},
         "leader_path_length": s["path_length"][0],
         "path_ratio": ratios,
         "leader_path_ratio": None if ratios is None else ratios[0],
         "worst_path_ratio": None if ratios is None else max(ratios),
-        "min_obstacle_clearance": s["min_obstacle_clearance"],
-        "wall_time_s": s["wall_time_s"],
-        "engine": s["engine"],
     }
 
 
@@ -242,9 +232,10 @@ def run_bench(
 
 
 def run_pool(
-    func: Callable[[Any], dict[str, Any]], work: list[Any], jobs: int | None = None
-) -> Iterator[dict[str, Any]]:
-    """``func`` over ``work`` in ``jobs`` worker processes (default: one per core), in order.
+    func: Callable[[Any], Any], work: list[Any], jobs: int | None = None, ordered: bool = True
+) -> Iterator[Any]:
+    """``func`` over ``work`` in ``jobs`` worker processes (default: one per core), in order
+    (or as they finish, with ``ordered`` false).
 
     Workers ignore Ctrl-C; the caller's ``KeyboardInterrupt`` (or closing the generator)
     terminates them at once, so a batch stops within a second.
@@ -254,7 +245,7 @@ def run_pool(
         yield from map(func, work)
         return
     with multiprocessing.Pool(workers, initializer=_ignore_interrupts) as pool:  # exit: terminate
-        yield from pool.imap(func, work)
+        yield from (pool.imap if ordered else pool.imap_unordered)(func, work)
 
 
 def _ignore_interrupts() -> None:
@@ -300,25 +291,51 @@ def bench_table(rows: list[dict[str, Any]], by: tuple[str, ...] = ("planner",)) 
     return out
 
 
-#: Types of the row fields that can be ``null`` (a run that did not reach the goal has no
-#: path ratios; a refused world has no results), so every flush of :class:`RunsWriter` has the
-#: same schema whatever row comes first.
-_NULLABLE = {
-    "refused": "string",
-    "path_ratio": "list",
+#: The figures of :func:`swarmfield.metrics.summary` a row carries as they are, and their
+#: column types.
+SUMMARY_FIGURES = {
+    "status": "string",
+    "reached": "bool",
+    "message": "string",
     "t_end": "double",
+    "steps": "int64",
+    "dt": "double",
+    "controller": "string",
+    "n_uavs": "int64",
+    "dim": "int64",
+    "max_final_deviation": "double",
+    "min_obstacle_clearance": "double",
+    "min_uav_distance": "double",
     "collisions": "int64",
     "uav_collisions": "int64",
+    "min_uav_gap": "double",
+    "reformation_time": "double",
+    "formation_error_rms": "double",
+    "formation_error_max": "double",
+    "connectivity": "double",
     "escapes": "int64",
     "escape_failures": "int64",
-    "leader_path_length": "double",
-    "leader_path_ratio": "double",
-    "worst_path_ratio": "double",
-    "min_obstacle_clearance": "double",
-    "min_uav_gap": "double",
+    "diverged_step": "int64",
     "wall_time_s": "double",
     "engine": "string",
 }
+#: The column types of a row of :func:`run_row`: fixed, so every flush of a table has the same
+#: schema whatever row comes first (a refused world's row has nulls for every figure).
+FIGURE_TYPES = {
+    "refused": "string",
+    **SUMMARY_FIGURES,
+    "leader_path_length": "double",
+    "path_ratio": "list",
+    "leader_path_ratio": "double",
+    "worst_path_ratio": "double",
+}
+
+
+def arrow_type(kind: str) -> Any:
+    """The pyarrow type of a :data:`FIGURE_TYPES` entry."""
+    import pyarrow as pa
+
+    return pa.list_(pa.float64()) if kind == "list" else pa.type_for_alias(kind)
 
 
 class RunsWriter:
@@ -351,10 +368,7 @@ class RunsWriter:
         if not self.rows:
             return
         if self._writer is None:
-            kinds = {
-                name: pa.list_(pa.float64()) if kind == "list" else pa.type_for_alias(kind)
-                for name, kind in _NULLABLE.items()
-            }
+            kinds = {name: arrow_type(kind) for name, kind in FIGURE_TYPES.items()}
             schema = pa.schema(
                 [
                     pa.field(name, kinds.get(name) or pa.array([value]).type)

@@ -1,0 +1,116 @@
+"""Sweep benchmarks: ``python benchmarks/sweep.py [--runs N] [--jobs J] [--repeats R]``.
+
+Prints, all measured in this run on this machine:
+
+1. a sweep of ``--runs`` (default 10,000) variants of the paper's 4.1 Group 1 world (random
+   ``k_att0``, ``k_rep`` and ``alpha``, the compiled engine), through ``swarmfield sweep``'s
+   own function: wall time and runs per second with the local process pool and with a Dask
+   ``LocalCluster`` of as many worker processes (cluster start-up included), and their ratio;
+   ``--repeats`` sweeps of each, interleaved, medians;
+2. resuming after a kill: the same sweep started as a ``swarmfield sweep`` command, killed
+   with SIGKILL part-way (the command and its workers), then resumed (``run_sweep(...,
+   resume=True)``, what ``--resume`` calls): how many rows the folder kept, how many runs the
+   resume ran, and whether the table ends with every run once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+
+def spec(runs: int) -> dict:
+    """``runs`` variants of 4.1 Group 1 (the sweep benchmarked)."""
+    return {
+        "name": "bench-4.1",
+        "world": {"scenario": "paper-4.1-group1.yaml"},
+        "random": {
+            "samples": runs,
+            "seed": 0,
+            "ranges": {
+                "planner.k_att0": {"low": 5, "high": 20},
+                "planner.k_rep": {"low": 2, "high": 8},
+                "planner.alpha": {"low": 0.1, "high": 0.4},
+            },
+        },
+        "batch": 100,
+    }
+
+
+def timed_sweep(path: Path, out: Path, executor: str, jobs: int) -> float:
+    from swarmfield.sweep import load_sweep, run_sweep
+
+    start = time.perf_counter()
+    run_sweep(load_sweep(path), out, executor=executor, jobs=jobs, force=True)
+    return time.perf_counter() - start
+
+
+def rows(out: Path) -> list[int]:
+    from swarmfield.sweep import read_runs
+
+    return read_runs(out).column("run").to_pylist()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--runs", type=int, default=10_000)
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--repeats", type=int, default=1)
+    args = parser.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="swarmfield-sweep-bench-"))
+    path = work / "bench.yaml"
+    path.write_text(yaml.safe_dump(spec(args.runs)), encoding="utf-8")
+    from swarmfield.sweep import expand, load_sweep, run_one, run_sweep
+
+    sweep = load_sweep(path)
+    run_one(sweep, next(expand(sweep)))  # compile (or load) the engine outside the timing
+
+    print(f"1. {args.runs:,} runs of 4.1 Group 1 variants, {args.jobs} workers")
+    times: dict[str, list[float]] = {"local": [], "dask": []}
+    for _ in range(args.repeats):  # interleaved, so a drift of the machine's speed hits both
+        for executor, seconds in times.items():
+            seconds.append(timed_sweep(path, work / executor, executor, args.jobs))
+            assert rows(work / executor) == list(range(args.runs))
+    for executor, seconds in times.items():
+        median = statistics.median(seconds)
+        print(
+            f"   {executor:5s}: {median:7.1f} s  {args.runs / median:7.0f} runs/s  "
+            f"(median of {args.repeats}: {', '.join(f'{t:.1f}' for t in seconds)} s)"
+        )
+    ratios = [d / c for d, c in zip(times["dask"], times["local"], strict=True)]
+    print(f"   dask / local, pair by pair: median {statistics.median(ratios):.2f} "
+          f"({', '.join(f'{r:.2f}' for r in ratios)})")  # fmt: skip
+
+    print("2. kill and resume (swarmfield sweep, SIGKILL part-way)")
+    out = work / "killed"
+    cmd = [sys.executable, "-m", "swarmfield", "sweep", str(path), "--out", str(out), "-q"]
+    proc = subprocess.Popen([*cmd, "-j", str(args.jobs)], start_new_session=True)
+    time.sleep(max(3.0, 0.4 * statistics.median(times["local"])))
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    kept = rows(out)
+    started = time.perf_counter()
+    resumed = run_sweep(sweep, out, resume=True, jobs=args.jobs)
+    final = rows(out)
+    print(
+        f"   killed with {len(kept):,} of {args.runs:,} rows kept ({len(set(kept)):,} distinct); "
+        f"the resume ran {resumed.done - resumed.skipped:,} runs (missing: "
+        f"{args.runs - len(kept):,}) in {time.perf_counter() - started:.1f} s"
+    )
+    print(
+        f"   final table: {len(final):,} rows, {len(set(final)):,} distinct, "
+        f"every run once: {final == list(range(args.runs))}"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -87,12 +87,12 @@ def test_a_row_is_the_run_of_its_scenario(tmp_path):
         f"planner.k_rep={run['planner.k_rep']}",
         f"planner.alpha={run['planner.alpha']!r}",
         f"planner.name={run['planner']}",
-        "seed=0",
     ]
     single = simulate(scenario_from_dict(apply_overrides(data, sets))).summary()
     assert row["t_end"] == single["t_end"] and row["status"] == single["status"]
     assert row["leader_path_length"] == single["path_length"][0]
     assert row["planner.alpha"] == run["planner.alpha"] and row["run"] == 13
+    assert row["seed"] == 1 == data["seed"]  # no seeds given: the world's own
 
 
 @pytest.mark.parametrize(
@@ -192,16 +192,23 @@ def test_table2_sweep_is_the_papers_table2():
     assert ours == published
 
 
-def test_traps_sweep_is_the_trap_benchmark():
+def test_traps_sweep_is_the_trap_benchmark(tmp_path):
     from swarmfield.traps import run_bench
 
     study = sw.load_sweep("traps")
     assert sw.count_runs(study) == 600
-    rows = sw.run_batch(study, list(sw.expand(study))[:3])  # world 0, three planners
-    bench = list(run_bench(["apf", "sa-apf", "dsa-aapf"], 1, 0, jobs=1))
+    assert study.spec.world.model_dump() == {
+        "scenario": None, "family": "traps", "worlds": 200, "seed": 0, "params": {"uavs": 5}
+    }  # fmt: skip
+    assert study.spec.planners == ["apf", "sa-apf", "dsa-aapf"] and not study.spec.set
+    # the same runs, shortened alike, through both runners
+    short = {**study.spec.model_dump(mode="json"), "set": ["sim.t_max=0.1"]}
+    short["world"] = {**short["world"], "worlds": 2}
+    rows = sw.run_batch(sw.load_sweep(write(tmp_path, short)), list(sw.expand(study))[:6])
+    bench = list(run_bench(["apf", "sa-apf", "dsa-aapf"], 2, 0, jobs=1, sets=["sim.t_max=0.1"]))
     for ours, theirs in zip(rows, bench, strict=True):
         assert ours["planner"] == theirs["planner"] and ours["world_index"] == theirs["index"]
-        for key in ("status", "t_end", "leader_path_length", "escapes", "path_ratio"):
+        for key in ("status", "t_end", "steps", "leader_path_length", "escapes", "path_ratio"):
             assert ours[key] == theirs[key]
 
 
@@ -226,7 +233,7 @@ def test_dask_cluster_losing_a_worker_gives_the_serial_rows(tmp_path):
     data = {
         "world": {"family": "traps", "worlds": 3, "seed": 1, "params": {"uavs": 3}},
         "planners": ["sa-apf", "dsa-aapf"],
-        "set": ["sim.t_max=0.3"],
+        "set": ["sim.t_max=0.1"],
         "batch": 1,
     }
     study = sw.load_sweep(write(tmp_path, data))
@@ -317,7 +324,7 @@ def test_line_plot_legend_is_outside_the_data_and_intervals_hold_the_rate(tmp_pa
 
 
 def test_ctrl_c_stops_a_sweep_keeps_whole_parts_and_resume_finishes(tmp_path):
-    spec = write(tmp_path, {**SMALL, "set": ["sim.t_max=0.3"], "batch": 1})
+    spec = write(tmp_path, {**SMALL, "set": ["sim.t_max=0.15"], "batch": 1})
     out = tmp_path / "out"
     code, err, took = interrupt_command(
         ["sweep", str(spec), "--out", str(out), "-j", "2"],
@@ -372,3 +379,15 @@ def test_user_text_in_tables_is_shown_as_written(tmp_path):
     res = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "o"), "-j", "1"])
     assert res.exit_code == 0, res.output
     assert "[bold]b[/bold]: 2 runs" in res.output
+
+
+def test_seeds_override_the_worlds_own(tmp_path):
+    study = sw.load_sweep(write(tmp_path, {**SMALL, "seeds": [4, 9]}))
+    runs = list(sw.expand(study))
+    assert len(runs) == 32 and [r["seed"] for r in runs[:4]] == [4, 9, 4, 9]
+    row = sw.run_one(study, runs[1])
+    assert row["seed"] == 9 and sw.run_data(study, runs[1])[0]["seed"] == 9
+    assert [r["seed"] for r in sw.expand(sw.load_sweep(write(tmp_path, SMALL, "b.yaml")))][:2] == [
+        None,
+        None,
+    ]  # resolved per run, from the world

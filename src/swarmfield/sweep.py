@@ -120,7 +120,9 @@ class SweepSpec(Section):
         default_factory=dict
     )
     random: RandomSpec | None = None
-    seeds: Annotated[int, Field(ge=1, le=MAX_RUNS)] | Annotated[list[Seed], Field(min_length=1)] = 1
+    seeds: (
+        Annotated[int, Field(ge=1, le=MAX_RUNS)] | Annotated[list[Seed], Field(min_length=1)] | None
+    ) = None
     set: list[str] = Field(default_factory=list)
     batch: Annotated[int, Field(ge=1, le=100_000)] = 20
 
@@ -252,7 +254,7 @@ def count_runs(sweep: Sweep) -> int:
     worlds = len(sweep.worlds) or s.world.worlds
     grid = math.prod(len(v) for v in s.grid.values())
     samples = s.random.samples if s.random else 1
-    seeds = s.seeds if isinstance(s.seeds, int) else len(s.seeds)
+    seeds = 1 if s.seeds is None else s.seeds if isinstance(s.seeds, int) else len(s.seeds)
     return worlds * grid * samples * len(s.planners or [None]) * seeds
 
 
@@ -270,7 +272,7 @@ def expand(sweep: Sweep) -> Iterator[dict[str, Any]]:
     )
     grid = [dict(zip(s.grid, v, strict=True)) for v in itertools.product(*s.grid.values())]
     points = [{**g, **r} for g in grid for r in _random_points(s.random)]
-    seeds = range(s.seeds) if isinstance(s.seeds, int) else s.seeds
+    seeds = [None] if s.seeds is None else range(s.seeds) if isinstance(s.seeds, int) else s.seeds
     number = itertools.count()
     for (world, index), point, planner, seed in itertools.product(
         worlds, points, s.planners or [None], seeds
@@ -313,7 +315,8 @@ def run_data(sweep: Sweep, run: dict[str, Any]) -> tuple[dict[str, Any], str]:
     values += [(k, run[k]) for k in sweep.parameters if not k.startswith("family.")]
     if run["planner"] is not None:
         values.append(("planner.name", run["planner"]))
-    values.append(("seed", run["seed"]))
+    if run["seed"] is not None:
+        values.append(("seed", run["seed"]))
     return set_values(data, values), source
 
 
@@ -325,12 +328,18 @@ def run_one(sweep: Sweep, run: dict[str, Any]) -> dict[str, Any]:
         data, source = run_data(sweep, run)
     except ScenarioError as err:  # family parameters that leave no room, say
         return {**run, "status": "refused", "reached": False, "refused": str(err)}
-    if run["planner"] is None:
-        from swarmfield.scenario import PlannerSpec
+    if run["planner"] is None or run["seed"] is None:  # the scenario's own, as a column
+        from swarmfield.scenario import PlannerSpec, Scenario
 
         planner = data.get("planner", {})
         name = planner.get("name") if isinstance(planner, dict) else None
-        run = {**run, "planner": str(name or PlannerSpec().name)}
+        seed = data.get("seed", Scenario.model_fields["seed"].default)
+        seed = seed if type(seed) is int else None  # an invalid one: the row is refused
+        run = {
+            **run,
+            "planner": run["planner"] or str(name or PlannerSpec().name),
+            "seed": run["seed"] if run["seed"] is not None else seed,
+        }
     return {**run, **run_row(data, [], source)}
 
 

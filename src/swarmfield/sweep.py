@@ -25,6 +25,7 @@ import functools
 import hashlib
 import itertools
 import json
+import logging
 import math
 import os
 from collections.abc import Callable, Iterator
@@ -626,10 +627,13 @@ def _dask_results(
         # Measured to cost runs their time: the workers' statistical profiler (a sample every
         # 10 ms) and the nanny's MALLOC_TRIM_THRESHOLD_ (glibc then returns freed memory at
         # once, and every run's arrays are fresh pages: 16 % slower than the process pool).
+        # Its workers' warnings (tasks cancelled by Ctrl-C, say) are not the user's business.
         quiet = {
             "distributed.worker.profile.enabled": False,
             "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+            "distributed.nanny.pre-spawn-environ.DASK_LOGGING__DISTRIBUTED": "error",
         }
+        logging.getLogger("distributed").setLevel(logging.ERROR)
         with dask.config.set(quiet):
             cluster = LocalCluster(
                 n_workers=jobs or os.cpu_count() or 1,

@@ -78,11 +78,16 @@ def _check(table: Any, columns: dict[str, str | None], metric: str) -> list[dict
     return table.to_pylist()
 
 
-def _label(metric: str, band: bool = True) -> str:
+def _label(metric: str) -> str:
+    return "success rate" if metric == "success" else metric
+
+
+def _note(metric: str, band: bool) -> str:
+    """What the figure shows, for its title."""
     if metric == "success":
-        return "success rate" + (" (95 % Wilson interval)" if band else "")
+        return "runs that reached the goal" + (" (95 % Wilson interval)" if band else "")
     what = "median and quartiles" if band else "median"
-    return f"{metric}: {what} of the runs that reached the goal"
+    return f"{what} of {metric} over the runs that reached the goal"
 
 
 def sweep_figure(table: Any, x: str, y: str | None, metric: str, by: str) -> Figure:
@@ -120,6 +125,7 @@ def _lines(rows: list[dict], x: str, metric: str, by: str, groups: list[Any]) ->
         ax.set_xticks(range(len(xs)), [str(v) for v in xs])
     ax.set_xlabel(x)
     ax.set_ylabel(_label(metric))
+    ax.set_title(_note(metric, band=True), fontsize=10)
     if metric == "success":
         ax.set_ylim(-0.03, 1.03)
     ax.grid(alpha=0.3)
@@ -157,5 +163,6 @@ def _heat_maps(rows: list[dict], x: str, y: str, metric: str, by: str, groups: l
         ax.set_xlabel(x)
         ax.set_ylabel(y)
         ax.set_title(f"{by} = {group}")
-    fig.colorbar(image, ax=axes[0].tolist(), label=_label(metric, band=False), shrink=0.9)
+    fig.colorbar(image, ax=axes[0].tolist(), label=_label(metric), shrink=0.9)
+    fig.suptitle(_note(metric, band=False), fontsize=10)
     return fig

@@ -140,20 +140,21 @@ def test_serial_sweep_resume_after_interrupt_loses_and_doubles_nothing(tmp_path)
 
     def stop_after_two(state):
         calls.append(state.done)
-        if len(calls) == 2:
+        if len(calls) == 3:  # the start, then two batches
             raise KeyboardInterrupt
 
     out = tmp_path / "cut"
     with pytest.raises(KeyboardInterrupt):
         sw.run_sweep(study, out, jobs=1, progress=stop_after_two)
     kept = sw.done_runs(out)
-    assert len(kept) == calls[1] == 6  # two batches of three (the spec's batch)
+    assert calls[0] == 0 and len(kept) == calls[2] == 6  # two batches of three (the spec's)
     (out / sw.RUNS / ".part-000000099.parquet.123.tmp").write_bytes(b"half a part")
     with pytest.raises(OutputError, match="add --resume to finish it or --force"):
         sw.run_sweep(study, out, jobs=1)
     ran = []
     again = sw.run_sweep(study, out, jobs=1, resume=True, progress=lambda s: ran.append(s.done))
-    assert again.skipped == 6 and ran[-1] == 16 and len(ran) == 4  # the 10 missing, by threes
+    assert again.skipped == 6 and ran[0] == 6 and ran[-1] == 16
+    assert len(ran) == 1 + 4  # the start, then the 10 missing runs by threes
     assert not list((out / sw.RUNS).glob(".*"))  # the stale half part is gone
     table = sw.read_runs(out)
     assert table.column("run").to_pylist() == list(range(16))
@@ -248,7 +249,7 @@ def test_dask_cluster_losing_a_worker_gives_the_serial_rows(tmp_path):
         killed = []
 
         def kill_one(state):
-            if not killed:
+            if state.done > 0 and not killed:  # after the first batch
                 os.kill(pids[0], signal.SIGKILL)
                 killed.append(state.done)
 
@@ -256,7 +257,7 @@ def test_dask_cluster_losing_a_worker_gives_the_serial_rows(tmp_path):
             study, tmp_path / "dask", executor="dask", scheduler=cluster.scheduler_address,
             progress=kill_one,
         )  # fmt: skip
-    assert killed and killed[0] < 6
+    assert killed and 0 < killed[0] < 6
     dask = sw.read_runs(tmp_path / "dask")
     assert dask.column("run").to_pylist() == list(range(6))
     assert figures(dask) == figures(sw.read_runs(tmp_path / "serial"))

@@ -787,8 +787,11 @@ def sweep(
 
         def advance(now: sweeps.Progress) -> None:
             nonlocal state
+            if now.done == now.skipped:  # the start: rate and time left count from here
+                bar.reset(task, total=total, completed=now.done)
+            else:
+                bar.update(task, completed=now.done)
             state = now
-            bar.update(task, completed=now.done)
 
         try:
             state = sweeps.run_sweep(

@@ -21,6 +21,7 @@ Executors: ``local`` (worker processes on this machine) and ``dask`` (a
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import itertools
@@ -215,7 +216,10 @@ def load_sweep(path: str | Path) -> Sweep:
     files = [] if names is None else [names] if isinstance(names, str) else names
     worlds = []
     for name in files:
-        file = _scenario_file(name, root)
+        try:
+            file = _scenario_file(name, root)
+        except SweepError as err:
+            raise SweepError(f"{path}: {err}") from None
         data = read_yaml(file)
         if not isinstance(data, dict):
             raise SweepError(f"{file}: expected a mapping of sections")
@@ -544,7 +548,8 @@ def run_sweep(
         ``dask``: a ``dask.distributed`` ``LocalCluster`` of ``jobs`` worker processes, or the
         cluster whose scheduler is at ``scheduler`` (``tcp://HOST:PORT``).
     progress
-        Called after every finished batch.
+        Called once before the first batch (``done`` counts the runs kept from before) and
+        after every finished batch.
 
     Returns
     -------
@@ -565,7 +570,9 @@ def run_sweep(
         results = _dask_results(sweep, work, jobs, scheduler)
     else:
         results = _local_results(sweep, work, jobs)
-    with _closing(results):
+    if progress is not None:
+        progress(state)
+    with contextlib.closing(results):  # stops the workers on Ctrl-C
         for rows in results:
             _write_part(out, rows, kind)
             state.done += len(rows)
@@ -575,21 +582,6 @@ def run_sweep(
     marker.update(complete=True)
     _write_marker(out, marker)
     return state
-
-
-class _closing:
-    """Close a generator on the way out (stops its workers on Ctrl-C)."""
-
-    def __init__(self, gen: Iterator[Any]) -> None:
-        self.gen = gen
-
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        close = getattr(self.gen, "close", None)
-        if close is not None:
-            close()
 
 
 def _batch_job(job: tuple[Sweep, list[dict[str, Any]]]) -> list[dict[str, Any]]:

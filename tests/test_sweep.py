@@ -9,12 +9,14 @@ import signal
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from conftest import interrupt_command
 from swarmfield import sweep as sw
 from swarmfield.cli import app
-from swarmfield.errors import OutputError, SweepError
+from swarmfield.errors import OutputError, SwarmfieldError, SweepError
 from swarmfield.reproduce import run_experiment
 from swarmfield.scenario import apply_overrides, scenario_from_dict
 from swarmfield.simulate import simulate
@@ -392,3 +394,48 @@ def test_seeds_override_the_worlds_own(tmp_path):
         None,
         None,
     ]  # resolved per run, from the world
+
+
+_VALUES = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(-(10**6), 10**6)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.sampled_from(["forest", "traps", "paper-4.1-group1.yaml", "apf", "planner.k_rep", ""])
+    | st.text(max_size=12),
+    lambda inner: (
+        st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4)
+    ),
+    max_leaves=12,
+)
+_KEYS = st.sampled_from(["world", "grid", "random", "planners", "seeds", "set", "batch", "name"])
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_any_damaged_sweep_file_is_one_error_line_or_loads(tmp_path_factory, data):
+    """A sweep file damaged at random: one :class:`SwarmfieldError` line, or a sweep whose
+    runs expand."""
+    spec = {
+        "world": {"family": "forest", "worlds": 2, "params": {"uavs": 3}},
+        "grid": {"planner.k_rep": [2, 4], "family.density": [0.5]},
+        "random": {"samples": 2, "ranges": {"planner.alpha": {"low": 0.1, "high": 0.3}}},
+        "planners": ["apf"],
+        "seeds": 2,
+    }
+    for _ in range(data.draw(st.integers(1, 3))):
+        key = data.draw(_KEYS)
+        if key in spec and isinstance(spec[key], dict) and data.draw(st.booleans()):
+            inner = data.draw(st.sampled_from([*spec[key], "bogus"]))
+            spec[key] = {**spec[key], inner: data.draw(_VALUES)}
+        else:
+            spec[key] = data.draw(_VALUES)
+    path = tmp_path_factory.mktemp("fuzz") / "s.yaml"
+    path.write_text(dump_yaml(spec), encoding="utf-8")
+    try:
+        study = sw.load_sweep(path)
+    except SwarmfieldError as err:
+        text = str(err)
+        assert "\n" not in text and text.startswith(str(path))
+        return
+    assert sum(1 for _ in sw.expand(study)) == sw.count_runs(study)

@@ -439,3 +439,13 @@ def test_any_damaged_sweep_file_is_one_error_line_or_loads(tmp_path_factory, dat
         assert "\n" not in text and text.startswith(str(path))
         return
     assert sum(1 for _ in sw.expand(study)) == sw.count_runs(study)
+
+
+def test_an_unreachable_scheduler_is_one_line_and_leaves_no_folder(tmp_path):
+    pytest.importorskip("distributed")
+    spec = write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    args = ["sweep", str(spec), "--out", str(out), "--executor", "dask"]
+    res = runner.invoke(app, [*args, "--scheduler", "tcp://127.0.0.1:1"])
+    assert res.exit_code == 2 and "--scheduler tcp://127.0.0.1:1: cannot connect" in res.output
+    assert not out.exists()

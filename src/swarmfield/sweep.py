@@ -558,26 +558,30 @@ def run_sweep(
         in the folder, and ``resume`` finishes the rest.
     """
     out = Path(out)
-    todo = prepare(sweep, out, resume, force)
-    total = count_runs(sweep)
-    state = Progress(total=total, done=total - len(todo), skipped=total - len(todo))
-    kind = schema(sweep)
-    workers = 1 if scheduler is not None else jobs or os.cpu_count() or 1
-    # batches small enough that every worker has several (the rows do not depend on it)
-    size = max(1, min(sweep.spec.batch, math.ceil(len(todo) / (4 * workers))))
-    work = batches(todo, size)
-    if executor == "dask" or scheduler is not None:
-        results = _dask_results(sweep, work, jobs, scheduler)
-    else:
-        results = _local_results(sweep, work, jobs)
-    if progress is not None:
-        progress(state)
-    with contextlib.closing(results):  # stops the workers on Ctrl-C
-        for rows in results:
-            _write_part(out, rows, kind)
-            state.done += len(rows)
-            if progress is not None:
-                progress(state)
+    with contextlib.ExitStack() as stack:
+        client = None
+        if executor == "dask" or scheduler is not None:  # before the folder: a bad address
+            client = stack.enter_context(_dask_client(jobs, scheduler))  # leaves none
+        todo = prepare(sweep, out, resume, force)
+        total = count_runs(sweep)
+        state = Progress(total=total, done=total - len(todo), skipped=total - len(todo))
+        kind = schema(sweep)
+        workers = 1 if scheduler is not None else jobs or os.cpu_count() or 1
+        # batches small enough that every worker has several (the rows do not depend on it)
+        size = max(1, min(sweep.spec.batch, math.ceil(len(todo) / (4 * workers))))
+        work = batches(todo, size)
+        if client is not None:
+            results = _dask_results(client, sweep, work)
+        else:
+            results = _local_results(sweep, work, jobs)
+        if progress is not None:
+            progress(state)
+        with contextlib.closing(results):  # stops the workers on Ctrl-C
+            for rows in results:
+                _write_part(out, rows, kind)
+                state.done += len(rows)
+                if progress is not None:
+                    progress(state)
     marker = _marker(out)
     marker.update(complete=True)
     _write_marker(out, marker)
@@ -596,23 +600,23 @@ def _local_results(
     yield from run_pool(_batch_job, [(sweep, b) for b in work], jobs, ordered=False)
 
 
-def _dask_results(
-    sweep: Sweep, work: list[list[dict[str, Any]]], jobs: int | None, scheduler: str | None
-) -> Iterator[list[dict[str, Any]]]:
+@contextlib.contextmanager
+def _dask_client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
+    """A client of the cluster whose scheduler is at ``scheduler``, or of a new
+    ``LocalCluster`` of ``jobs`` worker processes; both closed on the way out."""
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, LocalCluster
     except ImportError:
         raise MissingExtraError(
             "--executor dask needs dask.distributed: pip install 'swarmfield[dask]'"
         ) from None
-    if not work:
-        return
+    cluster = None
     if scheduler is not None:
-        cluster = None
         try:
             client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as err:
-            raise OutputError(f"--scheduler {scheduler}: cannot connect ({err})") from None
+        except (OSError, TimeoutError, ValueError) as err:
+            text = " ".join(str(err).split())[:160]
+            raise OutputError(f"--scheduler {scheduler}: cannot connect ({text})") from None
     else:
         import dask
 
@@ -635,11 +639,21 @@ def _dask_results(
             )
         client = Client(cluster)
     try:
-        [shared] = client.scatter([sweep], broadcast=True)
-        futures = [client.submit(run_batch, shared, b, pure=False) for b in work]
-        for future in as_completed(futures):
-            yield future.result()
+        yield client
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _dask_results(
+    client: Any, sweep: Sweep, work: list[list[dict[str, Any]]]
+) -> Iterator[list[dict[str, Any]]]:
+    from distributed import as_completed
+
+    if not work:
+        return
+    [shared] = client.scatter([sweep], broadcast=True)
+    futures = [client.submit(run_batch, shared, b, pure=False) for b in work]
+    for future in as_completed(futures):
+        yield future.result()

@@ -718,17 +718,13 @@ def bench_world(
 ) -> None:
     """Write world INDEX of SEED of a world family as a scenario file."""
     from swarmfield.outdir import write_file
+    from swarmfield.scenario import parse_assignments
     from swarmfield.worlds import generate
-    from swarmfield.yamlio import dump_yaml, parse_yaml
+    from swarmfield.yamlio import dump_yaml
 
     target = Path(f"{'trap' if family == 'traps' else family}.yaml") if out is None else out
     check_file(target, "--out", (".yaml", ".yml"))
-    values: dict[str, Any] = {}
-    for item in params or []:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise OptionError(f"--param {item!r}: expected key=value")
-        values[key.strip()] = parse_yaml(text, f"--param {key.strip()}")
+    values: dict[str, Any] = dict(parse_assignments(params or [], "--param", "key=value"))
     if uavs is not None:
         values["uavs"] = uavs
     data = generate(family, seed, index, values)

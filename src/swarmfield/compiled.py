@@ -123,13 +123,19 @@ def _norm(v):
 
 
 @_jit
-def _circle_rho(P, i, cc, cr, j):
-    """Signed distance of point ``P[i]`` to circle ``j`` (as :meth:`Circles.signed_distance`)."""
+def _centre_gap(P, i, cc, j):
+    """Distance from ``P[i]`` to the centre of circle ``j``."""
     s = 0.0
     for a in range(P.shape[1]):
         g = P[i, a] - cc[j, a]
         s += g * g
-    return np.sqrt(s) - cr[j]
+    return np.sqrt(s)
+
+
+@_jit
+def _circle_rho(P, i, cc, cr, j):
+    """Signed distance of point ``P[i]`` to circle ``j`` (as :meth:`Circles.signed_distance`)."""
+    return _centre_gap(P, i, cc, j) - cr[j]
 
 
 @_jit
@@ -148,11 +154,7 @@ def _box_rho(P, i, bc, bh, j):
 @_jit
 def _circle_normal(P, i, cc, j, normal):
     """``grad rho`` of circle ``j`` at ``P[i]`` into ``normal`` (as :meth:`Circles.normal`)."""
-    s = 0.0
-    for a in range(P.shape[1]):
-        g = P[i, a] - cc[j, a]
-        s += g * g
-    gap = np.sqrt(s)
+    gap = _centre_gap(P, i, cc, j)
     for a in range(P.shape[1]):
         normal[a] = (P[i, a] - cc[j, a]) / gap if gap > 0 else 0.0
 

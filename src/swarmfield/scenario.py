@@ -742,13 +742,21 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     Values are parsed as YAML scalars or lists (:func:`~swarmfield.yamlio.parse_yaml`), never
     evaluated, then set by :func:`set_values`. The result is validated like a file.
     """
+    return set_values(data, parse_assignments(overrides))
+
+
+def parse_assignments(
+    items: list[str], option: str = "--set", form: str = "key.path=value"
+) -> list[tuple[str, Any]]:
+    """``key=value`` texts as ``(key, value)`` pairs, values parsed as YAML scalars or lists
+    (:func:`~swarmfield.yamlio.parse_yaml`); errors name ``option`` and the expected ``form``."""
     values = []
-    for item in overrides:
+    for item in items:
         path, sep, text = item.partition("=")
         if not sep or not path.strip():
-            raise ScenarioError(f"--set {item!r}: expected key.path=value")
-        values.append((path, parse_yaml(text, f"--set {path}")))
-    return set_values(data, values)
+            raise ScenarioError(f"{option} {item!r}: expected {form}")
+        values.append((path.strip(), parse_yaml(text, f"{option} {path}")))
+    return values
 
 
 def set_values(data: dict[str, Any], values: list[tuple[str, Any]]) -> dict[str, Any]:

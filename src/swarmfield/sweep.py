@@ -40,10 +40,10 @@ from pydantic import Field, ValidationError, model_validator
 
 from swarmfield.errors import MissingExtraError, OutputError, ScenarioError, SweepError
 from swarmfield.outdir import MARKER, check_target, staged, write_file
-from swarmfield.scenario import Section, set_values, validation_message
+from swarmfield.scenario import Section, parse_assignments, set_values, validation_message
 from swarmfield.traps import FIGURE_TYPES, arrow_type, run_row
 from swarmfield.worlds import FAMILIES, family_params, generate
-from swarmfield.yamlio import dump_yaml, parse_yaml, read_yaml
+from swarmfield.yamlio import dump_yaml, read_yaml
 
 #: The table of a sweep folder: a folder of Parquet parts, read whole by
 #: ``pyarrow.parquet.read_table``.
@@ -226,12 +226,10 @@ def load_sweep(path: str | Path) -> Sweep:
         worlds.append((file.stem, str(file), data))
     if len({w[0] for w in worlds}) < len(worlds):
         raise SweepError(f"{path}: world.scenario: two files of the same name")
-    fixed = []
-    for item in spec.set:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise SweepError(f"{path}: set: {item!r}: expected key.path=value")
-        fixed.append((key.strip(), parse_yaml(text, f"set {key.strip()}")))
+    try:
+        fixed = parse_assignments(spec.set, "set:")
+    except ScenarioError as err:
+        raise SweepError(f"{path}: {err}") from None
     sweep = Sweep(spec, tuple(worlds), tuple(fixed))
     try:
         check(sweep)

@@ -186,7 +186,8 @@ def run_row(data: dict[str, Any], overrides: list[str], source: str) -> dict[str
     """The summary figures of one run of ``data`` with ``overrides`` (a row of a benchmark
     table), or a row with status ``refused`` and the reason when they make it invalid."""
     try:
-        scenario = scenario_from_dict(apply_overrides(data, overrides), source=source)
+        given = apply_overrides(data, overrides) if overrides else data  # validation reads only
+        scenario = scenario_from_dict(given, source=source)
     except ScenarioError as err:
         return {"status": "refused", "reached": False, "refused": str(err)}
     s = simulate(scenario).summary()

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 import sys
 
 import numpy as np
 import pytest
 
 from conftest import SCENARIOS
-from swarmfield.errors import MissingExtraError, ScenarioError
+from swarmfield.errors import MissingExtraError, ScenarioError, install_command
 from swarmfield.result import Status
 from swarmfield.scenario import load_scenario, scenario_from_dict
 from swarmfield.simulate import simulate
@@ -60,7 +61,7 @@ def test_refusals_are_one_line_naming_the_field():
 def test_a_missing_pyrvo_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "pyrvo", None)  # import pyrvo now raises ImportError
     sc = scenario_from_dict(_swap())
-    with pytest.raises(MissingExtraError, match=r"pip install 'swarmfield\[peers\]'"):
+    with pytest.raises(MissingExtraError, match=re.escape(install_command("peers"))):
         simulate(sc)
 
 

@@ -73,9 +73,18 @@ class _OneLineErrors(typer.core.TyperGroup):
         sys.exit(code if isinstance(code, int) else 0)
 
 
+_shown_type = typer.core.TyperOption.display_type_rich
+
+
+def _flag_type(self: typer.core.TyperOption, ctx: Any) -> str | None:
+    """A flag takes no value, so its help shows no type (typer shows ``<bool>``)."""
+    return None if self.is_flag else _shown_type(self, ctx)
+
+
+typer.core.TyperOption.display_type_rich = _flag_type  # type: ignore[method-assign]
+
 app = typer.Typer(
     cls=_OneLineErrors,
-    add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_show_locals=False,
     help="Multi-UAV formation flight with artificial potential fields (DSA-AAPF).",
@@ -88,10 +97,24 @@ _OUTPUT_ERRNOS = (errno.ENOSPC, errno.EIO, errno.EDQUOT)
 Command = TypeVar("Command", bound=Callable[..., Any])
 
 
+def _show_version(value: bool) -> None:
+    if value:
+        from swarmfield import __version__
+
+        typer.echo(f"swarmfield {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
 def _options(
     debug: Annotated[
         bool, typer.Option("--debug", help=f"Show internal errors' tracebacks ({DEBUG_ENV}=1).")
+    ] = False,
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_show_version, is_eager=True, help="Print the version and exit."
+        ),
     ] = False,
 ) -> None:
     """Multi-UAV formation flight with artificial potential fields (DSA-AAPF)."""
@@ -162,6 +185,7 @@ SetOpt = Annotated[
     list[str] | None,
     typer.Option(
         "--set",
+        metavar="KEY.PATH=VALUE",
         help="Override a scenario value, key.path=value (YAML scalar or list). Repeatable.",
         show_default=False,
     ),
@@ -315,7 +339,9 @@ def plot_run(
 @_command()
 def field(
     scenario: ScenarioArg,
-    out: Annotated[Path, typer.Option("--out", "-o", help="Image file.")] = Path("field.png"),
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Image file (.png, .svg, .pdf).")
+    ] = Path("field.png"),
     resolution: Annotated[int, typer.Option(min=20, max=1000, help="Grid points per side.")] = 200,
     overrides: SetOpt = None,
     quiet: QuietOpt = False,
@@ -342,7 +368,10 @@ def field(
 @_command()
 def animate(
     run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="run.gif or run.mp4")] = Path("run.gif"),
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="A .gif or .mp4 file [default: RUN_DIR/run.gif]."),
+    ] = None,
     fps: Annotated[int, typer.Option(min=1, max=120, help="Frames per second.")] = 20,
     speed: Annotated[
         float | None, typer.Option(min=1e-9, help="Simulated seconds per video second.")
@@ -353,11 +382,36 @@ def animate(
     """Replay a saved run as an animation."""
     from swarmfield.plot import animate as make_animation
 
+    out = run_dir / "run.gif" if out is None else out
     check_file(out, "--out", (".gif", ".mp4"))
     result = Result.load(run_dir)
     frames = make_animation(result, out, fps=fps, speed=speed, trail=trail)
     if not quiet:
         console.print(f"wrote {escape(str(out))} ({frames} frames at {fps} fps)")
+
+
+@_command()
+def view(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="HTML file [default: RUN_DIR/replay.html]."),
+    ] = None,
+    frames: Annotated[
+        int, typer.Option("--frames", min=2, max=2000, help="Most frames on the time slider.")
+    ] = 200,
+    quiet: QuietOpt = False,
+) -> None:
+    """Write an interactive replay of a saved run: one HTML file that opens in any browser."""
+    from swarmfield.replay import write_replay
+
+    out = run_dir / "replay.html" if out is None else out
+    check_file(out, "--out", (".html", ".htm"))
+    result = Result.load(run_dir)
+    write_replay(result, out, frames)
+    if not quiet:
+        size = out.stat().st_size / 1e6
+        console.print(f"wrote {escape(str(out))} ({size:.1f} MB; open it in a browser)")
 
 
 @_command()
@@ -669,8 +723,10 @@ def compare(
     force: ForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
-    """Fly apf, aapf, dsa-aapf (with and without separation) and orca on an open field, a
-    crossing, a moving obstacle and generated traps, and tabulate them side by side.
+    """Fly every planner on the same shipped and generated worlds, side by side.
+
+    The variants are apf, aapf, dsa-aapf (with and without separation) and orca; the worlds an
+    open field, a crossing, a moving obstacle and generated traps.
 
     Ctrl-C stops the batch within a second and keeps every finished run (in --out).
     """
@@ -707,7 +763,11 @@ def bench_world(
     ] = "traps",
     params: Annotated[
         list[str] | None,
-        typer.Option("--param", help="A family parameter, key=value (e.g. density=2). Repeatable."),
+        typer.Option(
+            "--param",
+            metavar="KEY=VALUE",
+            help="A family parameter, key=value (e.g. density=2). Repeatable.",
+        ),
     ] = None,
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="Scenario file [default: FAMILY.yaml].")

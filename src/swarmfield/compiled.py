@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from swarmfield.errors import MissingExtraError, ScenarioError
+from swarmfield.errors import ScenarioError, missing_extra
 from swarmfield.fields._pairs import RHO_FLOOR
 from swarmfield.fields.aapf import GAIN_DELTA, RHO_G_FLOOR
 from swarmfield.result import Result
@@ -98,9 +98,7 @@ def check(scenario: Scenario) -> None:
     """Refuse a scenario this engine cannot run: :class:`MissingExtraError` without numba, a
     :class:`ScenarioError` naming what :func:`unsupported` found."""
     if numba is None:
-        raise MissingExtraError(
-            "the compiled engine needs the numba package: pip install 'swarmfield[fast]'"
-        )
+        raise missing_extra("the compiled engine needs the numba package", "fast")
     reason = unsupported(scenario)
     if reason is not None:
         raise ScenarioError(f"sim.engine: compiled cannot run this scenario: {reason}")

@@ -48,3 +48,30 @@ class MissingExtraError(SwarmfieldError, ImportError):
 
 class SweepError(SwarmfieldError, ValueError):
     """A sweep file is invalid, or a sweep folder does not match the sweep asked for."""
+
+
+def install_command(extra: str) -> str:
+    """The command that adds the optional dependencies ``extra`` to *this* installation:
+    ``pip install -e '/path/to/clone[extra]'`` for an editable install from a clone (read
+    from the distribution's ``direct_url.json``, PEP 610), the folder for an install from a
+    folder, else the package index's ``pip install 'swarmfield[extra]'``."""
+    import json
+    from importlib.metadata import PackageNotFoundError, distribution
+    from urllib.parse import unquote, urlparse
+
+    try:
+        raw = distribution("swarmfield").read_text("direct_url.json")
+        origin = json.loads(raw) if raw else {}
+    except (PackageNotFoundError, ValueError):
+        origin = {}
+    url = urlparse(str(origin.get("url", "")))
+    if url.scheme == "file" and "dir_info" in origin:
+        editable = " -e" if origin["dir_info"].get("editable") else ""
+        return f"pip install{editable} '{unquote(url.path)}[{extra}]'"
+    return f"pip install 'swarmfield[{extra}]'"
+
+
+def missing_extra(what: str, extra: str) -> MissingExtraError:
+    """The :class:`MissingExtraError` for ``what`` (e.g. "planner orca needs the pyrvo
+    package"), ending with the install command that fits this installation."""
+    return MissingExtraError(f"{what}: {install_command(extra)}")

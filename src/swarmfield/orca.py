@@ -27,7 +27,7 @@ import numpy as np
 from shapely.geometry.polygon import orient
 
 from swarmfield.contract import Planner, Step
-from swarmfield.errors import MissingExtraError, ScenarioError
+from swarmfield.errors import ScenarioError, missing_extra
 from swarmfield.geometry import Circles, World
 from swarmfield.scenario import CircleSpec
 from swarmfield.vehicle import limit_norm
@@ -40,9 +40,7 @@ def _pyrvo() -> ModuleType:
     try:
         import pyrvo
     except ImportError:
-        raise MissingExtraError(
-            "planner orca needs the pyrvo package (RVO2): pip install 'swarmfield[peers]'"
-        ) from None
+        raise missing_extra("planner orca needs the pyrvo package (RVO2)", "peers") from None
     return pyrvo
 
 

@@ -34,6 +34,12 @@ class Status(str, Enum):
     COLLISION = "collision"
     DIVERGED = "diverged"
 
+    def __str__(self) -> str:
+        """The value, as ``summary.json`` writes it (``goal_reached``)."""
+        return self.value
+
+    __format__ = str.__format__
+
 
 @dataclass
 class Result:

@@ -38,7 +38,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
-from swarmfield.errors import MissingExtraError, OutputError, ScenarioError, SweepError
+from swarmfield.errors import OutputError, ScenarioError, SweepError, missing_extra
 from swarmfield.outdir import MARKER, check_target, staged, write_file
 from swarmfield.scenario import Section, parse_assignments, set_values, validation_message
 from swarmfield.traps import FIGURE_TYPES, arrow_type, run_row
@@ -605,9 +605,7 @@ def _dask_client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        raise MissingExtraError(
-            "--executor dask needs dask.distributed: pip install 'swarmfield[dask]'"
-        ) from None
+        raise missing_extra("--executor dask needs dask.distributed", "dask") from None
     cluster = None
     if scheduler is not None:
         try:

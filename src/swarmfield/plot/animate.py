@@ -16,8 +16,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import animation
 
-from swarmfield.errors import OptionError, OutputError
-from swarmfield.plot.figures import draw_bodies, draw_obstacles, follower_colours
+from swarmfield.errors import OptionError, OutputError, install_command, missing_extra
+from swarmfield.plot.figures import draw_bodies, draw_obstacles, uav_colours
 from swarmfield.result import Result
 
 #: Most frames a Pillow-written GIF may hold (Pillow keeps them all in memory).
@@ -31,13 +31,12 @@ def _writer(path: Path, fps: int, frames: int) -> animation.AbstractMovieWriter:
         import imageio_ffmpeg
     except ImportError:
         if path.suffix.lower() != ".gif":
-            raise OptionError(
-                f"{path.name}: writing {path.suffix} needs ffmpeg: pip install 'swarmfield[video]'"
-            ) from None
+            what = f"{path.name}: writing {path.suffix} needs ffmpeg"
+            raise missing_extra(what, "video") from None
         if frames > PILLOW_MAX_FRAMES:
             raise OptionError(
                 f"{frames} frames: a GIF without ffmpeg holds at most {PILLOW_MAX_FRAMES}; lower "
-                "--fps, raise --speed, or pip install 'swarmfield[video]'"
+                f"--fps, raise --speed, or {install_command('video')}"
             ) from None
         return animation.PillowWriter(fps=fps)
     plt.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
@@ -102,7 +101,7 @@ def animate(
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
-    colours = follower_colours(sc.n)
+    colours = uav_colours(sc.n)
     f = sc.formation_model
     ax.scatter(*(f.goal - f.offsets)[:, :2].T, c=colours, marker="*", s=70, zorder=3)
     trails = [ax.plot([], [], color=c, lw=1.4 if i == 0 else 0.9)[0] for i, c in enumerate(colours)]

@@ -27,10 +27,15 @@ OBSTACLE_COLOUR = "0.25"
 ZONE_COLOUR = "0.88"
 
 
-def follower_colours(n: int) -> list[Any]:
-    """One colour per UAV, the leader first."""
-    cmap = plt.get_cmap("tab10")
-    return [LEADER_COLOUR] + [cmap(i % 10) for i in range(n - 1)]
+def uav_colours(n: int) -> list[Any]:
+    """One colour per UAV, the leader black: tab10 for up to ten followers, else evenly
+    spaced along ``turbo``; no two UAVs share one, and no other marker uses them (escape
+    markers are white with a black edge)."""
+    if n - 1 <= 10:
+        cmap = plt.get_cmap("tab10")
+        return [LEADER_COLOUR] + [cmap(i) for i in range(n - 1)]
+    cmap = plt.get_cmap("turbo")
+    return [LEADER_COLOUR] + [cmap(x) for x in np.linspace(0.05, 0.95, n - 1)]
 
 
 def obstacle_outlines(world: World, axes: tuple[int, int] = (0, 1)) -> list[Any]:
@@ -142,7 +147,7 @@ def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tup
     fig, ax = _figure(ax, (7, 6))
     patches, zones = draw_obstacles(ax, sc)
     tracks, finals = obstacle_tracks(result, ax)
-    colours = follower_colours(sc.n)
+    colours = uav_colours(sc.n)
     lines = []
     for i in range(sc.n):
         label = "UAV 1 (leader)" if i == 0 else f"UAV {i + 1}"
@@ -204,7 +209,7 @@ def trajectory_3d(result: Result, fig: Figure | None = None) -> tuple[Figure, di
     sc = result.scenario
     fig = fig or plt.figure(figsize=(13, 5))
     ax3 = fig.add_subplot(1, 3, 1, projection="3d")
-    colours = follower_colours(sc.n)
+    colours = uav_colours(sc.n)
     lines = []
     for i in range(sc.n):
         lines += ax3.plot(*result.X[:, i].T, color=colours[i], lw=1.5 if i == 0 else 0.9)
@@ -260,7 +265,7 @@ def deviation(result: Result, axes: np.ndarray | None = None) -> tuple[Figure, d
     else:
         fig = axes[0].figure
     V = result.X - result.goals
-    colours = follower_colours(sc.n)
+    colours = uav_colours(sc.n)
     lines = []
     for k, ax in enumerate(axes):
         for i in range(sc.n):
@@ -287,7 +292,7 @@ def speed(result: Result, ax: Axes | None = None) -> tuple[Figure, dict]:
     zone and every escape interval are shaded."""
     sc = result.scenario
     fig, ax = _figure(ax, (7, 3.5))
-    colours = follower_colours(sc.n)
+    colours = uav_colours(sc.n)
     v = np.linalg.norm(result.u, axis=2)
     lines = []
     for i in range(sc.n):

@@ -339,9 +339,9 @@ def plot_run(
 @_command()
 def field(
     scenario: ScenarioArg,
-    out: Annotated[
-        Path, typer.Option("--out", "-o", help="Image file (.png, .svg, .pdf).")
-    ] = Path("field.png"),
+    out: Annotated[Path, typer.Option("--out", "-o", help="Image file (.png, .svg, .pdf).")] = Path(
+        "field.png"
+    ),
     resolution: Annotated[int, typer.Option(min=20, max=1000, help="Grid points per side.")] = 200,
     overrides: SetOpt = None,
     quiet: QuietOpt = False,
@@ -412,6 +412,76 @@ def view(
     if not quiet:
         size = out.stat().st_size / 1e6
         console.print(f"wrote {escape(str(out))} ({size:.1f} MB; open it in a browser)")
+
+
+class MissionFormat(str, Enum):
+    """Mission file formats (:mod:`swarmfield.missions`)."""
+
+    csv = "csv"
+    qgc_plan = "qgc-plan"
+    qgc_wpl = "qgc-wpl"
+
+
+@_command()
+def export(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
+    origin: Annotated[
+        str,
+        typer.Option(
+            "--origin",
+            metavar="LAT,LON,ALT",
+            help="Where the scenario's origin is: degrees, degrees, metres (WGS84 ellipsoid).",
+        ),
+    ],
+    fmt: Annotated[
+        MissionFormat, typer.Option("--format", help="csv, QGroundControl .plan or QGC WPL 110.")
+    ] = MissionFormat.qgc_plan,
+    spacing: Annotated[
+        float | None,
+        typer.Option("--spacing", help="Waypoints every METRES along each path (else RDP)."),
+    ] = None,
+    tolerance: Annotated[
+        float | None,
+        typer.Option(
+            "--tolerance", help="RDP thinning: no dropped point farther than METRES [0.1]."
+        ),
+    ] = None,
+    scale: Annotated[
+        float, typer.Option("--scale", help="Metres per scenario unit of length.")
+    ] = 1.0,
+    altitude: Annotated[
+        float | None,
+        typer.Option(
+            "--altitude", help="Metres above the origin: 2D flight level [10], 3D lift [0]."
+        ),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", "-o", help="Folder for the files [default: RUN_DIR/missions-FORMAT]."
+        ),
+    ] = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Write a saved run's paths as waypoint missions (one per UAV) for a ground station."""
+    from swarmfield.missions import Origin, mission_files, waypoints
+
+    where = Origin.parse(origin)
+    target = run_dir / f"missions-{fmt.value}" if out is None else out
+    check_target(target, force)
+    result = Result.load(run_dir)
+    missions = waypoints(result, where, tolerance, spacing, scale, altitude)
+    files = mission_files(result, missions, fmt.value, scale)
+    with staged(target, force, {"kind": "missions", "format": fmt.value}) as stage:
+        for name, text in files.items():
+            (stage / name).write_text(text, encoding="utf-8")
+    if not quiet:
+        counts = ", ".join(str(len(m.t)) for m in missions)
+        console.print(
+            f"wrote {escape(str(target))}/ ({len(files)} {fmt.value} files; waypoints per UAV: "
+            f"{counts})"
+        )
 
 
 @_command()

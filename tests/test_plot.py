@@ -9,6 +9,7 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+from matplotlib.colors import to_hex
 from PIL import Image
 
 from swarmfield import plot
@@ -33,7 +34,7 @@ def test_trajectory_draws_every_uav_obstacle_link_and_event(run_2d):
     fig, h = plot.trajectory(run_2d, instants=4)
     sc = run_2d.scenario
     assert len(h["uav_lines"]) == sc.n
-    assert h["uav_lines"][0].get_color() == "black"
+    assert to_hex(h["uav_lines"][0].get_color()) == "#000000"
     assert len(h["obstacles"]) == sc.world.n_obstacles
     assert len(h["zones"]) >= 1
     assert len(h["links"]) == 4 * len(sc.formation.edges)
@@ -73,6 +74,99 @@ def test_3d_trajectory_has_a_3d_view_and_two_projections(run_3d):
     assert len(h["uav_lines"]) == run_3d.scenario.n
     assert len(h["obstacles"]) == run_3d.scenario.world.n_obstacles
     assert len(h["projection_lines"]) == 2 * run_3d.scenario.n
+    plt.close(fig)
+
+
+def _overlap(a, b) -> float:
+    """Area shared by two display-space bounding boxes."""
+    w = min(a.x1, b.x1) - max(a.x0, b.x0)
+    h = min(a.y1, b.y1) - max(a.y0, b.y0)
+    return max(w, 0.0) * max(h, 0.0)
+
+
+@pytest.fixture(scope="module")
+def run_polygons():
+    """A generated world of polygons with a six-UAV grid formation (legend and data)."""
+    from swarmfield.scenario import scenario_from_dict
+    from swarmfield.worlds import generate
+
+    data = generate("polygons", 0, 0, {"uavs": 6, "shape": "grid"})
+    data["sim"]["t_max"] = 0.5
+    return simulate(scenario_from_dict(data))
+
+
+@pytest.mark.parametrize("which", ["run_2d", "run_polygons"])
+def test_legends_cover_no_data(which, request):
+    result = request.getfixturevalue(which)
+    for make in (plot.trajectory, plot.deviation, plot.speed):
+        fig, _ = make(result)
+        fig.canvas.draw()
+        legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+        assert legends, make.__name__
+        for legend in legends:
+            box = legend.get_window_extent()
+            for ax in fig.axes:  # not over any panel's data area, nor its title
+                assert _overlap(box, ax.get_window_extent()) == 0, make.__name__
+                assert _overlap(box, ax.title.get_window_extent()) == 0, make.__name__
+        plt.close(fig)
+
+
+@pytest.mark.parametrize("n", [1, 5, 11, 12, 40, 100])
+def test_one_colour_per_uav(n):
+    colours = {to_hex(c) for c in plot.uav_colours(n)}
+    assert len(colours) == n and "#ffffff" not in colours
+
+
+def test_no_marker_or_band_reuses_a_uav_colour(run_2d):
+    uav = {to_hex(c) for c in plot.uav_colours(run_2d.scenario.n)}
+    fig, h = plot.trajectory(run_2d)
+    assert h["events"]
+    for marker in h["events"]:
+        assert {to_hex(c) for c in marker.get_facecolors()} == {"#ffffff"}
+        assert {to_hex(c) for c in marker.get_edgecolors()} == {"#000000"}
+    plt.close(fig)
+    fig, h = plot.speed(run_2d)
+    for span in h["escapes"]:
+        assert span.get_facecolor()[3] == 0 and to_hex(span.get_edgecolor()) not in uav
+    plt.close(fig)
+    fig, _ = plot.deviation(run_2d)
+    marks = [
+        a
+        for a in fig.axes[0].patches + fig.axes[0].lines
+        if a.get_label() in ("tolerance", "t_end")
+    ]
+    assert len(marks) == 2
+    for mark in marks:
+        assert (
+            to_hex(mark.get_facecolor() if hasattr(mark, "get_facecolor") else mark.get_color())
+            not in uav
+        )
+    plt.close(fig)
+
+
+def test_3d_axes_are_at_equal_scale_with_their_labels_on_their_own_panel(run_3d):
+    fig, h = plot.trajectory_3d(run_3d)
+    ax3 = h["axes_3d"]
+    spans = np.array([np.ptp(getattr(ax3, f"get_{a}lim")()) for a in "xyz"])
+    aspect = ax3.get_box_aspect()
+    np.testing.assert_allclose(aspect / aspect.max(), spans / spans.max(), rtol=1e-6)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for label in (ax3.xaxis.label, ax3.yaxis.label, ax3.zaxis.label):
+        box = label.get_window_extent(renderer)
+        assert label.get_text() in "xyz" and label.get_text()
+        for other in fig.axes[1:]:  # the projections
+            assert _overlap(box, other.get_tightbbox(renderer)) == 0, label.get_text()
+    plt.close(fig)
+
+
+def test_field_map_axes_are_labelled_and_its_legend_is_outside():
+    sc = load_scenario(scenario_path("paper-4.3-left-open.yaml"))
+    fig, _ = plot.field_map(sc, resolution=40)
+    ax = fig.axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x", "y")
+    fig.canvas.draw()
+    assert _overlap(ax.get_legend().get_window_extent(), ax.get_window_extent()) == 0
     plt.close(fig)
 
 

@@ -116,7 +116,9 @@ def test_moving_obstacles_move_with_the_frames(tmp_path):
     y1 = np.nanmean(np.array(last.data[last.traces.index(solid)].y, dtype=float))
     # the circle moves at (0, -3): its outline's mean y falls by 3 * t
     assert y0 - y1 == pytest.approx(3 * result.t[-1], rel=1e-3)
-    lo, hi = replay.extent(result)
+    from swarmfield.plot.figures import view_extent
+
+    lo, hi = view_extent(result)
     assert list(fig.layout.xaxis.range) == pytest.approx([lo[0], hi[0]])
 
 

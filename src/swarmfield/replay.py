@@ -179,21 +179,6 @@ def _events(go: Any, result: Result, d: int) -> list[Any]:
     return traces
 
 
-def extent(result: Result) -> tuple[np.ndarray, np.ndarray]:
-    """The fixed view: every path, goal slot and obstacle where it starts, with their zones,
-    and 5 % more on each side (a moving obstacle may leave it and come back)."""
-    sc = result.scenario
-    f = sc.formation_model
-    points = np.vstack([result.X.reshape(-1, sc.dim), f.goal - f.offsets])
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    box = sc.world.bounds()
-    if box is not None:
-        grow = getattr(sc.planner, "rho0", 0.0)
-        lo, hi = np.minimum(lo, box[0] - grow), np.maximum(hi, box[1] + grow)
-    pad = 0.05 * np.maximum(hi - lo, 1e-9).max()
-    return lo - pad, hi + pad
-
-
 def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
     """The replay of ``result`` as a plotly figure with frames, a slider and play/pause.
 
@@ -347,7 +332,9 @@ def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
             }
         ],
     )
-    lo, hi = extent(result)
+    from swarmfield.plot.figures import view_extent
+
+    lo, hi = view_extent(result)
     if d == 2:
         fig.update_xaxes(
             title_text="x", range=[lo[0], hi[0]], scaleanchor="y", scaleratio=1, constrain="domain"

@@ -10,6 +10,8 @@ from swarmfield.plot.figures import (
     speed,
     trajectory,
     trajectory_3d,
+    uav_colours,
+    view_extent,
 )
 
 __all__ = [
@@ -22,4 +24,6 @@ __all__ = [
     "speed",
     "trajectory",
     "trajectory_3d",
+    "uav_colours",
+    "view_extent",
 ]

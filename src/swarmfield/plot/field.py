@@ -152,8 +152,8 @@ def field_map(
         *minima.T,
         marker="X",
         s=90,
-        color="tab:red",
-        edgecolor="white",
+        color="white",
+        edgecolor="black",
         zorder=5,
         label=f"local minima ({len(minima)})",
     )
@@ -175,7 +175,9 @@ def field_map(
         f"{scenario.name}: leader's potential and force ({scenario.planner.name}{when})",
         fontsize=10,
     )
-    ax.legend(loc="upper left", fontsize=8)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8)
     return fig, {
         "mesh": mesh,
         "contours": contours,

@@ -12,6 +12,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, PathPatch
 from matplotlib.path import Path as MplPath
@@ -25,17 +26,23 @@ from swarmfield.scenario import Scenario
 LEADER_COLOUR = "black"
 OBSTACLE_COLOUR = "0.25"
 ZONE_COLOUR = "0.88"
+#: Escape markers: white with a black edge, so no UAV's colour means anything else.
+ESCAPE_STYLE = {"facecolor": "white", "edgecolor": "black", "linewidths": 1.0, "s": 50, "zorder": 6}
+#: Escape markers by outcome: where it began, where it got out, where it gave up.
+ESCAPE_MARKERS = {"start": "v", "escaped": "^", "failed": "X"}
+ESCAPE_LABELS = {"start": "escape start", "escaped": "escaped", "failed": "escape gave up"}
 
 
 def uav_colours(n: int) -> list[Any]:
     """One colour per UAV, the leader black: tab10 for up to ten followers, else evenly
     spaced along ``turbo``; no two UAVs share one, and no other marker uses them (escape
     markers are white with a black edge)."""
+    leader = to_rgba(LEADER_COLOUR)
     if n - 1 <= 10:
         cmap = plt.get_cmap("tab10")
-        return [LEADER_COLOUR] + [cmap(i) for i in range(n - 1)]
+        return [leader] + [cmap(i) for i in range(n - 1)]
     cmap = plt.get_cmap("turbo")
-    return [LEADER_COLOUR] + [cmap(x) for x in np.linspace(0.05, 0.95, n - 1)]
+    return [leader] + [cmap(x) for x in np.linspace(0.05, 0.95, n - 1)]
 
 
 def obstacle_outlines(world: World, axes: tuple[int, int] = (0, 1)) -> list[Any]:
@@ -68,6 +75,28 @@ def _patch(geom: Any, **style: Any) -> PathPatch:
         ]
     )
     return PathPatch(MplPath(vertices, codes), **style)
+
+
+def view_extent(result: Result) -> tuple[np.ndarray, np.ndarray]:
+    """The box a run is viewed in: every path, goal slot and obstacle where it starts, with its
+    influence zone, and 5 % more on each side."""
+    sc = result.scenario
+    f = sc.formation_model
+    points = np.vstack([result.X.reshape(-1, sc.dim), f.goal - f.offsets])
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    box = sc.world.bounds()
+    if box is not None:
+        grow = getattr(sc.planner, "rho0", 0.0)
+        lo, hi = np.minimum(lo, box[0] - grow), np.maximum(hi, box[1] + grow)
+    pad = 0.05 * np.maximum(hi - lo, 1e-9).max()
+    return lo - pad, hi + pad
+
+
+def legend_outside(ax: Axes, **options: Any) -> Any:
+    """The legend of ``ax`` beside it on the right, where it covers no data (figures are saved
+    with a tight bounding box, so it is kept whole)."""
+    style = {"loc": "upper left", "bbox_to_anchor": (1.02, 1.0), "borderaxespad": 0.0}
+    return ax.legend(**{**style, "fontsize": 7, **options})
 
 
 def _frame_at(result: Result, t: float) -> int:
@@ -170,26 +199,24 @@ def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tup
         for i, j in f.edges:
             links += ax.plot(*result.X[k, [i, j]].T, color="0.45", lw=0.7, ls="--", zorder=3)
     events = []
+    shown = set()
     for e in (e for e in result.events if e.get("kind") == "escape"):
         i = e["uav"] - 1
-        begin = ax.scatter(*e["trap"], marker="v", color="tab:red", s=45, zorder=6)
-        events.append(begin)
+        ends = [("start", e["trap"])]
         if e["t_end"] is not None:
-            end = result.X[_frame_at(result, e["t_end"]), i]
-            ok = e["outcome"] == "escaped"
+            outcome = "escaped" if e["outcome"] == "escaped" else "failed"
+            ends.append((outcome, result.X[_frame_at(result, e["t_end"]), i]))
+        for what, where in ends:
+            label = None if what in shown else ESCAPE_LABELS[what]
+            shown.add(what)
             events.append(
-                ax.scatter(
-                    *end, marker="^", color="tab:green" if ok else "tab:orange", s=45, zorder=6
-                )
+                ax.scatter(*where[:2], marker=ESCAPE_MARKERS[what], label=label, **ESCAPE_STYLE)
             )
-    if events:
-        ax.scatter([], [], marker="v", color="tab:red", label="escape start")
-        ax.scatter([], [], marker="^", color="tab:green", label="escape end")
     ax.set_aspect("equal")
     ax.set_xlabel("x")
     ax.set_ylabel("y")
     ax.set_title(_title(result), fontsize=10)
-    ax.legend(loc="best", fontsize=7, framealpha=0.85)
+    legend_outside(ax)
     return fig, {
         "uav_lines": lines,
         "obstacles": patches,
@@ -207,8 +234,9 @@ def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tup
 def trajectory_3d(result: Result, fig: Figure | None = None) -> tuple[Figure, dict]:
     """A 3D view of the paths with spheres and boxes, and top (x-y) and side (x-z) projections."""
     sc = result.scenario
-    fig = fig or plt.figure(figsize=(13, 5))
-    ax3 = fig.add_subplot(1, 3, 1, projection="3d")
+    fig = fig or plt.figure(figsize=(15, 5.2))
+    grid = fig.add_gridspec(1, 3, width_ratios=[1.4, 1, 1], wspace=0.3)
+    ax3 = fig.add_subplot(grid[0], projection="3d")
     colours = uav_colours(sc.n)
     lines = []
     for i in range(sc.n):
@@ -230,14 +258,17 @@ def trajectory_3d(result: Result, fig: Figure | None = None) -> tuple[Figure, di
         elif isinstance(shape, Boxes):
             for lo, hi in zip(shape.lows, shape.highs, strict=True):
                 solids.append(ax3.bar3d(*lo, *(hi - lo), color="0.6", alpha=0.35, shade=False))
-    ax3.scatter(*sc.formation_model.goal, marker="*", color="tab:red", s=80)
-    ax3.set_xlabel("x")
-    ax3.set_ylabel("y")
-    ax3.set_zlabel("z")
+    f = sc.formation_model
+    ax3.scatter(*(f.goal - f.offsets).T, marker="*", c=colours, s=70, depthshade=False)
+    lo, hi = view_extent(result)
+    for axis, (a, b) in zip("xyz", zip(lo, hi, strict=True), strict=True):
+        getattr(ax3, f"set_{axis}lim")(a, b)
+        getattr(ax3, f"set_{axis}label")(axis)
+    ax3.set_box_aspect(hi - lo, zoom=0.8)  # equal scale: spheres look round
     ax3.set_title(_title(result), fontsize=9)
     projections = []
     for k, (axes, name) in enumerate((((0, 1), "top (x-y)"), ((0, 2), "side (x-z)"))):
-        ax = fig.add_subplot(1, 3, k + 2)
+        ax = fig.add_subplot(grid[k + 1])
         draw_obstacles(ax, sc, axes)
         obstacle_tracks(result, ax, axes)
         for i in range(sc.n):
@@ -251,8 +282,12 @@ def trajectory_3d(result: Result, fig: Figure | None = None) -> tuple[Figure, di
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("xyz"[axes[0]])
         ax.set_ylabel("xyz"[axes[1]])
-    fig.tight_layout()
-    return fig, {"uav_lines": lines, "obstacles": solids, "projection_lines": projections}
+    return fig, {
+        "uav_lines": lines,
+        "obstacles": solids,
+        "projection_lines": projections,
+        "axes_3d": ax3,
+    }
 
 
 def deviation(result: Result, axes: np.ndarray | None = None) -> tuple[Figure, dict]:
@@ -276,12 +311,12 @@ def deviation(result: Result, axes: np.ndarray | None = None) -> tuple[Figure, d
                 lw=1.0,
                 label="UAV 1 (leader)" if i == 0 else f"UAV {i + 1}",
             )
-        ax.axhspan(-sc.sim.tol, sc.sim.tol, color="tab:green", alpha=0.15, lw=0)
-        ax.axvline(result.t_end, color="tab:red", ls=":", lw=1)
+        ax.axhspan(-sc.sim.tol, sc.sim.tol, color="0.8", alpha=0.6, lw=0, label="tolerance")
+        ax.axvline(result.t_end, color="0.2", ls=":", lw=1, label="t_end")
         ax.set_ylabel(f"$v_{'xyz'[k]}$")
     axes[-1].set_xlabel("t (s)")
     axes[0].set_title(_title(result), fontsize=10)
-    axes[0].legend(fontsize=7, ncol=min(sc.n, 5), loc="best")
+    legend_outside(axes[0])
     fig.tight_layout()
     return fig, {"lines": lines}
 
@@ -311,12 +346,16 @@ def speed(result: Result, ax: Axes | None = None) -> tuple[Figure, dict]:
     escapes = []
     for e in (e for e in result.events if e.get("kind") == "escape"):
         end = e["t_end"] if e["t_end"] is not None else result.t_end
-        escapes.append(ax.axvspan(e["t_start"], end, color="tab:red", alpha=0.15, lw=0))
+        escapes.append(
+            ax.axvspan(e["t_start"], end, facecolor="none", edgecolor="0.45", hatch="///", lw=0)
+        )
     ax.set_yscale("log")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("speed")
-    ax.set_title(_title(result) + "\n(grey: leader in an influence zone; red: escapes)", fontsize=9)
-    ax.legend(fontsize=7, ncol=min(sc.n, 5), loc="lower right")
+    ax.set_title(
+        _title(result) + "\n(grey: leader in an influence zone; hatched: escapes)", fontsize=9
+    )
+    legend_outside(ax)
     fig.tight_layout()
     return fig, {"lines": lines, "zones": zones, "escapes": escapes}
 
@@ -363,6 +402,6 @@ def save_figure(fig: Figure, path: Any, dpi: int = 110) -> None:
 
     path = Path(path)
     buffer = io.BytesIO()
-    fig.savefig(buffer, dpi=dpi, format=path.suffix.lower().lstrip("."))
+    fig.savefig(buffer, dpi=dpi, format=path.suffix.lower().lstrip("."), bbox_inches="tight")
     plt.close(fig)
     write_file(path, buffer.getvalue())

@@ -17,6 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from swarmfield.errors import OptionError
+from swarmfield.plot.figures import legend_outside
 
 #: z of the 95 % interval.
 Z95 = 1.959963984540054
@@ -129,7 +130,7 @@ def _lines(rows: list[dict], x: str, metric: str, by: str, groups: list[Any]) ->
     if metric == "success":
         ax.set_ylim(-0.03, 1.03)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0, frameon=False)
+    legend_outside(ax, frameon=False, fontsize=None)
     return fig
 
 

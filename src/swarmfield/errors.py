@@ -21,13 +21,8 @@ class SwarmfieldError(Exception):
 
 
 class ScenarioError(SwarmfieldError, ValueError):
-    """A scenario (file, dictionary or override) is invalid.
-
-    Parameters
-    ----------
-    message
-        One line: ``"<field.path>: <problem>"``.
-    """
+    """A scenario (file, dictionary or override) is invalid; the message is one line,
+    ``"<field.path>: <problem>"``."""
 
 
 class OptionError(SwarmfieldError, ValueError):

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -15,6 +17,8 @@ from swarmfield.reproduce import scenario_path
 
 runner = CliRunner()
 GROUP3 = str(scenario_path("paper-4.1-group3.yaml"))
+#: The installed console script, beside this Python.
+SCRIPT = str(Path(sys.executable).parent / "swarmfield")
 
 
 def test_run_writes_results_and_exits_0_on_goal(tmp_path):
@@ -214,3 +218,101 @@ def test_compare_flies_every_world_and_writes_the_table(tmp_path):
 def test_compare_rejects_unknown_variants():
     res = runner.invoke(app, ["compare", "--variants", "dsa-aapf,rvo"])
     assert res.exit_code == 2 and "unknown ['rvo']" in res.output
+
+
+def test_animate_writes_into_the_run_folder_by_default(tmp_path):
+    out = tmp_path / "run"
+    res = runner.invoke(app, ["run", GROUP3, "-q", "--out", str(out), "--set", "sim.t_max=0.02"])
+    res = runner.invoke(app, ["animate", str(out), "--fps", "2"])
+    assert res.exit_code == 0, res.output
+    assert (out / "run.gif").stat().st_size > 0 and f"wrote {out / 'run.gif'}" in res.output
+
+
+def test_version_prints_the_package_version():
+    from swarmfield import __version__
+
+    res = runner.invoke(app, ["--version"])
+    assert res.exit_code == 0 and res.output.strip() == f"swarmfield {__version__}"
+    from importlib.metadata import version
+
+    assert version("swarmfield") == __version__  # one version, read by the build
+
+
+def test_shell_completion_completes_commands_and_options():
+    env = {"_SWARMFIELD_COMPLETE": "complete_bash", "COMP_CWORD": "1"}
+    done = subprocess.run(
+        [SCRIPT],
+        env={**os.environ, **env, "COMP_WORDS": "swarmfield rep"},
+        capture_output=True,
+        text=True,
+    )
+    assert done.stdout.split() == ["reproduce"]
+    env.update(COMP_CWORD="2", COMP_WORDS="swarmfield run --pl")
+    done = subprocess.run(
+        [SCRIPT],
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+    )
+    assert done.stdout.split() == ["--planner", "--plot"]
+    done = subprocess.run([SCRIPT, "--show-completion", "bash"], capture_output=True, text=True)
+    assert (
+        done.returncode == 0
+        and "complete -o default -F _swarmfield_completion swarmfield" in done.stdout
+    )
+
+
+@pytest.mark.parametrize(
+    "command", [[], ["run"], ["view"], ["export"], ["sweep"], ["bench", "traps"]]
+)
+def test_help_shows_flags_without_a_value_type(command):
+    res = runner.invoke(app, [*command, "--help"], terminal_width=200)
+    assert res.exit_code == 0
+    assert "<bool>" not in res.output and "--help" in res.output
+
+
+def test_status_prints_as_its_value():
+    from swarmfield import Status
+
+    assert str(Status.GOAL_REACHED) == "goal_reached" and f"{Status.TIMEOUT}" == "timeout"
+    assert json.dumps({"s": Status.COLLISION}) == '{"s": "collision"}'
+
+
+@pytest.mark.parametrize(
+    ("origin", "expected"),
+    [
+        (
+            {"url": "file:///src/clone", "dir_info": {"editable": True}},
+            "pip install -e '/src/clone[view]'",
+        ),
+        ({"url": "file:///tmp/my%20copy", "dir_info": {}}, "pip install '/tmp/my copy[view]'"),
+        (
+            {"url": "https://example.org/swarmfield.whl", "archive_info": {}},
+            "pip install 'swarmfield[view]'",
+        ),
+        (None, "pip install 'swarmfield[view]'"),
+    ],
+)
+def test_install_hints_fit_the_installation(monkeypatch, origin, expected):
+    import importlib.metadata
+
+    from swarmfield.errors import install_command
+
+    class Dist:
+        def read_text(self, name):
+            assert name == "direct_url.json"
+            return None if origin is None else json.dumps(origin)
+
+    monkeypatch.setattr(importlib.metadata, "distribution", lambda name: Dist())
+    assert install_command("view") == expected
+
+
+def test_this_installation_gets_its_own_hint():
+    from importlib.metadata import distribution
+
+    from swarmfield.errors import install_command
+
+    origin = json.loads(distribution("swarmfield").read_text("direct_url.json") or "{}")
+    hint = install_command("video")
+    if origin.get("dir_info", {}).get("editable"):
+        assert hint.startswith("pip install -e '/") and hint.endswith("[video]'")

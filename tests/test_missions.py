@@ -188,6 +188,7 @@ def test_export_writes_into_the_run_folder_and_refuses_bad_options(trap_run):
     assert again.exit_code == 2 and "--force" in again.output
     for args, problem in [
         (["--origin", "47,8"], "--origin"),
+        (["--origin", origin, "--spacing", "1e-9"], "more waypoints than a mission holds"),
         (["--origin", origin, "--spacing", "-1"], "--spacing"),
         (["--origin", origin, "--spacing", "1", "--tolerance", "1"], "give one"),
         (["--origin", origin, "--format", "kml"], "--format"),

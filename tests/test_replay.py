@@ -230,3 +230,11 @@ def test_page_in_a_real_browser(run, request, tmp_path):
     assert {r.split(":", 1)[0] for r in requests} == {"file"}  # no network
     ink = (shot[..., :3] < 0.9).any(axis=-1).mean()
     assert 0.02 < ink < 0.9, ink  # neither blank nor a solid block
+
+
+def test_a_large_swarm_gets_a_page_of_bounded_size(monkeypatch, escape_run):
+    _, result = escape_run
+    monkeypatch.setattr(replay, "MAX_POSITIONS", 50)  # 5 UAVs: 10 positions per UAV
+    fig = replay.replay_figure(result, max_frames=200)
+    assert len(fig.frames) == 10
+    assert all(len(t.x) == 10 for t in fig.data if (t.name or "").startswith("UAV "))

@@ -181,6 +181,12 @@ def waypoints(
     for i in range(result.scenario.n):
         path = enu[:, i]
         if spacing is not None:
+            length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+            if length / spacing + 2 > MAX_WAYPOINTS:
+                raise OptionError(
+                    f"--spacing: {spacing:g} m along UAV {i + 1}'s {length:.4g} m path makes more "
+                    f"waypoints than a mission holds ({MAX_WAYPOINTS}); raise it"
+                )
             points, times = resample(path, result.t, spacing)
         else:
             kept = simplify(path, 0.1 if tolerance is None else tolerance)

@@ -29,6 +29,10 @@ if TYPE_CHECKING:
 MAX_FRAMES = 200
 #: Most points of each UAV's drawn path.
 PATH_POINTS = 2_000
+#: Most UAV positions written in all (paths, and markers over all frames): a page of a few
+#: tens of MB at most, which a browser still opens; large swarms get shorter paths and fewer
+#: frames.
+MAX_POSITIONS = 1_000_000
 #: Decimals of the coordinates written into the page.
 DIGITS = 6
 LINK_COLOUR = "#737373"
@@ -189,7 +193,7 @@ def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
     sc = result.scenario
     n, d = sc.n, sc.dim
     colours = uav_colours(n)
-    frames = frame_indices(len(result.t), max_frames)
+    frames = frame_indices(len(result.t), min(max_frames, max(2, MAX_POSITIONS // n)))
     scatter = go.Scatter if d == 2 else go.Scatter3d
     moving = sc.world.motion is not None
     rho0 = getattr(sc.planner, "rho0", 0.0)
@@ -224,7 +228,7 @@ def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
     if moving:
         dynamic += list(range(len(start)))
     traces += start
-    path_frames = frame_indices(len(result.t), PATH_POINTS)
+    path_frames = frame_indices(len(result.t), min(PATH_POINTS, max(2, MAX_POSITIONS // n)))
     for i in range(n):
         traces.append(
             scatter(

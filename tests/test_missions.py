@@ -198,3 +198,14 @@ def test_export_writes_into_the_run_folder_and_refuses_bad_options(trap_run):
         assert res.exit_code == 2, (args, res.output)
         assert problem in res.output and len(res.output.strip().splitlines()) == 1
         assert not (folder / "x").exists()
+
+
+def test_missing_pymap3d_names_the_extra(trap_run, monkeypatch, tmp_path):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pymap3d", None)
+    folder, _ = trap_run
+    out = tmp_path / "m"
+    res = runner.invoke(app, ["export", str(folder), "--origin", "47,8,400", "--out", str(out)])
+    assert res.exit_code == 2 and "needs pymap3d" in res.output and "[missions]" in res.output
+    assert not out.exists()

@@ -170,10 +170,14 @@ def test_view_of_a_folder_that_is_not_a_run(tmp_path):
     assert res.exit_code == 2 and "not a run folder" in res.output
 
 
-def test_missing_plotly_names_the_extra(escape_run, monkeypatch):
-    monkeypatch.setitem(sys.modules, "plotly.graph_objects", None)
+@pytest.mark.parametrize("module", ["plotly", "plotly.graph_objects", "plotly.io"])
+def test_missing_plotly_names_the_extra(escape_run, monkeypatch, tmp_path, module):
+    monkeypatch.setitem(sys.modules, module, None)
     with pytest.raises(MissingExtraError, match=r"\[view\]"):
         replay.replay_figure(escape_run[1])
+    res = runner.invoke(app, ["view", str(escape_run[0]), "--out", str(tmp_path / "r.html")])
+    assert res.exit_code == 2 and "needs plotly" in res.output
+    assert not (tmp_path / "r.html").exists()
 
 
 @pytest.mark.skipif(BROWSER is None, reason="no chromium installed (apt-get install chromium)")

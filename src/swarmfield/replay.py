@@ -47,12 +47,14 @@ HOVER = (
 )
 
 
-def _plotly() -> Any:
+def _plotly() -> tuple[Any, Any]:
+    """plotly's ``graph_objects`` and ``io``, or the one-line error naming the extra."""
     try:
         import plotly.graph_objects as go
+        import plotly.io as pio
     except ImportError:
         raise missing_extra("swarmfield view needs plotly", "view") from None
-    return go
+    return go, pio
 
 
 def uav_colours(n: int) -> list[str]:
@@ -189,7 +191,7 @@ def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
     Dynamic traces (updated by each frame): the obstacles and their zones when they move, the
     links and the UAV markers. Everything else is drawn once.
     """
-    go = _plotly()
+    go, _ = _plotly()
     sc = result.scenario
     n, d = sc.n, sc.dim
     colours = uav_colours(n)
@@ -358,8 +360,7 @@ def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
 
 def replay_html(result: Result, max_frames: int = MAX_FRAMES) -> str:
     """The replay page of ``result``: one HTML document with plotly.js inside."""
-    import plotly.io as pio
-
+    _, pio = _plotly()
     page = pio.to_html(
         replay_figure(result, max_frames),
         include_plotlyjs=True,

@@ -6,7 +6,8 @@ Prints, all measured in this run on this machine:
    that run left (what every later process pays);
 2. the paper's five-UAV step (4.1 Group 1, sat, at the paper's dt = 5e-4): microseconds per
    step in the numpy engine and the compiled one, and their ratio;
-3. ``reproduce table2`` (18 runs) in process, each engine;
+3. ``reproduce table2`` (18 runs) in process: numpy, compiled one by one, one compiled batch;
+   then 2,000 seeded five-UAV variants of 4.1 Group 1 one by one and as one batch;
 4. throughput in UAV-steps per second on seeded random worlds (``benchmarks/run.py``'s, built
    vectorized here), n UAVs among m circles, planner ``aapf``, for the compiled engine, the
    numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
@@ -116,6 +117,39 @@ def first_run() -> dict:
     return {"seconds": time.perf_counter() - t0}
 
 
+def one_by_one(engine):
+    """A stand-in for :func:`swarmfield.simulate.simulate_batch` that runs each scenario alone
+    in ``engine`` (what ``reproduce`` did before batches)."""
+
+    def run(scenarios, on_result=None):
+        results = []
+        for i, sc in enumerate(scenarios):
+            results.append(engine(sc))
+            if on_result is not None:
+                on_result(i, results[-1])
+        return results
+
+    return run
+
+
+def variants(count: int) -> list:
+    """``count`` seeded variants of 4.1 Group 1 at dt = 5e-4: gains, direction functions and
+    the leader's start drawn at random, every one a run to the goal or to t_max."""
+    from swarmfield.scenario import load_scenario, scenario_from_dict
+
+    base = load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.dt=5e-4"])
+    data = base.model_dump(mode="json")
+    rng = np.random.default_rng(0)
+    out = []
+    for _ in range(count):
+        data["planner"]["k_att0"] = float(rng.uniform(2, 4))
+        data["planner"]["k_rep"] = float(rng.uniform(2, 4))
+        data["planner"]["controller"]["s"] = str(rng.choice(["sign", "sat", "smooth"]))
+        data["uavs"]["start"][0] = [1.0, float(rng.uniform(9, 13))]
+        out.append(scenario_from_dict(data))
+    return out
+
+
 def median_time(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
@@ -139,9 +173,9 @@ def main() -> None:
         print(json.dumps(first_run()))
         return
 
-    from swarmfield import reproduce
+    from swarmfield import compiled, reproduce
     from swarmfield.scenario import load_scenario
-    from swarmfield.simulate import simulate, simulate_numpy
+    from swarmfield.simulate import simulate, simulate_batch, simulate_numpy
 
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache, "SWARMFIELD_FIRST_RUN": "1"}
@@ -161,11 +195,24 @@ def main() -> None:
     def table2() -> None:
         reproduce.run_experiment("table2")
 
+    batched = median_time(table2, args.repeats)
+    reproduce.simulate_batch = one_by_one(compiled.simulate_compiled)
     fast = median_time(table2, args.repeats)
-    reproduce.simulate = simulate_numpy
+    reproduce.simulate_batch = one_by_one(simulate_numpy)
     spec = median_time(table2, args.repeats)
-    reproduce.simulate = simulate
-    print(f"\nreproduce table2 (18 runs, in process): numpy {spec:.2f} s, compiled {fast:.2f} s")
+    reproduce.simulate_batch = simulate_batch
+    print(f"\nreproduce table2 (18 runs and their summaries, in process): numpy {spec:.2f} s, "
+          f"compiled one by one {fast:.2f} s, compiled batch {batched:.2f} s "
+          f"({spec / batched:.0f}x numpy)")  # fmt: skip
+
+    batch = variants(2000 if not args.quick else 400)
+    uav_steps = sum(r.steps for r in compiled.simulate_batch(batch)) * 5
+    alone = median_time(lambda: [compiled.simulate_compiled(sc) for sc in batch], args.repeats)
+    together = median_time(lambda: compiled.simulate_batch(batch), args.repeats)
+    print(f"\n{len(batch)} five-UAV scenarios (4.1 Group 1 variants, {uav_steps:,} UAV-steps):")
+    print(f"  one by one {uav_steps / alone:.3g} UAV-steps/s, one batch on "
+          f"{compiled.numba.get_num_threads()} threads {uav_steps / together:.3g} UAV-steps/s "
+          f"({alone / together:.1f}x)")  # fmt: skip
 
     print(f"\n{'n':>7} {'m':>7} {'compiled':>10} {'numpy':>10} {'orca':>10} "
           f"{'compiled/numpy':>15} {'compiled/orca':>14} {'peak MiB c/n/o':>18}")  # fmt: skip

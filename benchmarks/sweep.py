@@ -69,10 +69,10 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="swarmfield-sweep-bench-"))
     path = work / "bench.yaml"
     path.write_text(yaml.safe_dump(spec(args.runs)), encoding="utf-8")
-    from swarmfield.sweep import expand, load_sweep, run_one, run_sweep
+    from swarmfield.sweep import expand, load_sweep, run_batch, run_sweep
 
     sweep = load_sweep(path)
-    run_one(sweep, next(expand(sweep)))  # compile (or load) the engine outside the timing
+    run_batch(sweep, [next(expand(sweep))])  # compile (or load) the engine outside the timing
 
     print(f"1. {args.runs:,} runs of 4.1 Group 1 variants, {args.jobs} workers")
     times: dict[str, list[float]] = {"local": [], "dask": []}

@@ -225,3 +225,95 @@ def test_an_empty_cache_is_told_apart(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.stdout.strip() == "False"
+
+
+def _identical(a, b):
+    """Two results of the same kernel: equal bit for bit."""
+    assert (a.status, a.message, a.steps, a.t_end) == (b.status, b.message, b.steps, b.t_end)
+    assert (a.collisions, a.uav_collisions, a.diverged_step) == (
+        b.collisions,
+        b.uav_collisions,
+        b.diverged_step,
+    )
+    assert a.min_obstacle_clearance == b.min_obstacle_clearance
+    for name in ("t", "X", "u", "force", "goals", "in_zone", "path_length"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def _batch_scenarios():
+    """Every still shipped scenario under apf and aapf (short), and seeded forests of 3 to 12
+    UAVs: UAV counts, dimensions and stops of every kind in one batch."""
+    from swarmfield.worlds import generate
+
+    out = []
+    for name in STILL:
+        for planner in ("apf", "aapf"):
+            sets = [f"planner.name={planner}", "planner.separation=null", "sim.t_max=0.3"]
+            out.append(load_scenario(SCENARIOS / f"{name}.yaml", sets))
+    for index, uavs in enumerate((3, 5, 8, 12)):
+        data = generate("forest", 1, index, {"uavs": uavs, "density": 2})
+        data["planner"].update(name="aapf", separation=None)
+        data["sim"]["t_max"] = 2.0
+        out.append(scenario_from_dict(data))
+    return out
+
+
+def test_a_batch_gives_each_scenario_its_own_run():
+    scenarios = _batch_scenarios()
+    batch = compiled.simulate_batch(scenarios)
+    assert len(batch) == len(scenarios)
+    statuses = set()
+    for sc, got in zip(scenarios, batch, strict=True):
+        _identical(got, compiled.simulate_compiled(sc))
+        statuses.add(got.status)
+    assert len(statuses) >= 2  # some reach the goal, some stop otherwise: each on its own
+    assert sum(r.wall_time_s for r in batch) > 0
+
+
+def test_a_batch_paused_often_or_on_one_thread_is_the_same(monkeypatch):
+    scenarios = _batch_scenarios()[:6]
+    whole = compiled.simulate_batch(scenarios)
+    monkeypatch.setattr(compiled, "BATCH_PAUSE_STEPS", 37)
+    seen: list[int] = []
+    paused = compiled.simulate_batch(scenarios, progress=seen.append)
+    for a, b in zip(whole, paused, strict=True):
+        _identical(a, b)
+    with compiled.one_thread():
+        for a, b in zip(whole, compiled.simulate_batch(scenarios), strict=True):
+            _identical(a, b)
+    assert seen == list(range(1, len(scenarios) + 1))  # told as each run finishes
+
+
+def test_simulate_batch_mixes_engines_in_input_order():
+    from swarmfield.simulate import simulate_batch
+
+    names = ["paper-4.1-group1", "paper-4.3-left-open", "example-open"]
+    scenarios = [load_scenario(SCENARIOS / f"{n}.yaml", ["sim.t_max=0.05"]) for n in names]
+    assert [compiled.chosen(sc) for sc in scenarios] == [True, False, False]
+    told: list[int] = []
+    results = simulate_batch(scenarios, on_result=lambda i, r: told.append(i))
+    assert sorted(told) == [0, 1, 2] and told[0] == 0  # the compiled batch first
+    for sc, got in zip(scenarios, results, strict=True):
+        _identical(got, simulate(sc)) if got.engine == "numpy" else _identical(
+            got, compiled.simulate_compiled(sc)
+        )
+    assert simulate_batch([]) == []
+
+
+def test_a_batch_refuses_what_the_engine_does_not_compile():
+    sc = load_scenario(SCENARIOS / "paper-4.3-left-open.yaml")
+    with pytest.raises(ScenarioError, match="dsa-aapf is not compiled"):
+        compiled.simulate_batch([sc])
+
+
+def test_ctrl_c_stops_a_batch_at_its_next_pause(monkeypatch):
+    """A KeyboardInterrupt while the batch runs (here raised by the progress callback after
+    the first finished run) stops the other threads at their next pause and propagates."""
+    scenarios = _batch_scenarios()[:8]
+    monkeypatch.setattr(compiled, "BATCH_PAUSE_STEPS", 5)
+
+    def interrupt(done: int) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        compiled.simulate_batch(scenarios, progress=interrupt)

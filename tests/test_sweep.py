@@ -82,7 +82,7 @@ def test_random_ranges_log_and_integer():
 def test_a_row_is_the_run_of_its_scenario(tmp_path):
     study = sw.load_sweep(write(tmp_path, SMALL))
     run = list(sw.expand(study))[13]
-    row = sw.run_one(study, run)
+    row = sw.run_batch(study, [run])[0]
     data = trap_world(3, run["world_index"], 3)[1]
     sets = [
         "sim.t_max=0.04",
@@ -388,7 +388,7 @@ def test_seeds_override_the_worlds_own(tmp_path):
     study = sw.load_sweep(write(tmp_path, {**SMALL, "seeds": [4, 9]}))
     runs = list(sw.expand(study))
     assert len(runs) == 32 and [r["seed"] for r in runs[:4]] == [4, 9, 4, 9]
-    row = sw.run_one(study, runs[1])
+    row = sw.run_batch(study, [runs[1]])[0]
     assert row["seed"] == 9 and sw.run_data(study, runs[1])[0]["seed"] == 9
     assert [r["seed"] for r in sw.expand(sw.load_sweep(write(tmp_path, SMALL, "b.yaml")))][:2] == [
         None,

@@ -13,14 +13,19 @@ still circles, spheres and boxes. Escapes (``sa-apf``, ``dsa-aapf``), UAV-UAV se
 polygons and moving obstacles run in numpy; ``sim.engine: auto`` picks this engine whenever it
 can. Compiled functions are cached on disk (numba ``cache=True``), so only the first process
 after an install pays the compilation (``benchmarks/scale.py`` measures both). From
-:data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads. See
-``docs/engines.md``.
+:data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads;
+:func:`simulate_batch` runs many scenarios side by side on the threads (the kernel releases the
+GIL). See ``docs/engines.md``.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -105,7 +110,7 @@ def check(scenario: Scenario) -> None:
 
 
 def _jit(fn: Callable) -> Callable:
-    return fn if numba is None else numba.njit(cache=True, fastmath=False)(fn)
+    return fn if numba is None else numba.njit(cache=True, fastmath=False, nogil=True)(fn)
 
 
 @_jit
@@ -699,21 +704,34 @@ def grid(
     return origin, dims, start, items, np.array([h, r_max, 1.0])
 
 
-def simulate_compiled(
-    scenario: Scenario, progress: Callable[[float], None] | None = None
-) -> Result:
-    """Run ``scenario`` in the compiled engine; the same :class:`Result` as
-    :func:`swarmfield.simulate.simulate` gives (see the module docstring for what it covers).
+@dataclass
+class _Run:
+    """One scenario's state in the kernel: its argument tuple (arrays changed in place) and
+    what turns it into a :class:`Result`."""
 
-    Raises
-    ------
-    MissingExtraError
-        numba is not installed.
-    ScenarioError
-        The scenario needs something the engine does not compile (:func:`unsupported`).
-    """
+    scenario: Scenario
+    args: tuple
+    rec: dict[str, np.ndarray]
+    max_steps: int
+
+    @property
+    def counters(self) -> np.ndarray:
+        return self.args[COUNTERS]
+
+    @property
+    def running(self) -> bool:
+        return int(self.counters[4]) == RUNNING
+
+
+#: Where the counters and the reals are in the kernel's argument tuple.
+COUNTERS, REALS = 23, 24
+
+
+def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
+    """The kernel's arguments for ``scenario``, recording arrays allocated at their final
+    size. ``threads=False`` keeps each step's field on one thread (a batch runs its
+    scenarios on the threads instead)."""
     check(scenario)
-    wall0 = time.perf_counter()
     sim, p = scenario.sim, scenario.planner
     X = scenario.start.copy()
     n, d = X.shape
@@ -750,8 +768,8 @@ def simulate_compiled(
             int(sim.collision == "stop"),
             int(v_max is not None),
             int(a_max is not None),
-            PARALLEL_FROM,
-            CHUNKS_PER_THREAD * numba.get_num_threads(),
+            PARALLEL_FROM if threads else np.iinfo(np.int64).max,
+            CHUNKS_PER_THREAD * numba.get_num_threads() if threads else 1,
         ],
         dtype=np.int64,
     )
@@ -780,18 +798,14 @@ def simulate_compiled(
         lo, hi, path, V, smoothed, inside_before, crossed, X_before, counters, reals,
         rec["k"], rec["X"], rec["u"], rec["force"], rec["goals"], rec["in_zone"],
     )  # fmt: skip
-    # Pauses where the numpy loop reports progress, then the last step.
-    stops = [max_steps + 1]
-    if progress is not None and max_steps > 0:
-        j = np.arange(1, PROGRESS_STEPS + 1)
-        stops = [*np.unique(-(-j * max_steps // PROGRESS_STEPS)).tolist(), max_steps + 1]
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
-        for stop in stops:
-            _run(*args, stop)
-            if counters[4] != RUNNING:
-                break
-            if progress is not None:
-                progress(stop * sim.dt)
+    assert args[COUNTERS] is counters and args[REALS] is reals
+    return _Run(scenario, args, rec, max_steps)
+
+
+def _result(run: _Run, wall: float) -> Result:
+    """The :class:`Result` of a run the kernel has stopped."""
+    scenario, sim, rec = run.scenario, run.scenario.sim, run.rec
+    counters, reals = run.args[COUNTERS], run.args[REALS]
     k, kept, code = int(counters[0]), int(counters[1]), int(counters[4])
     t = round(k * sim.dt, 12)
     if code == HIT_OBSTACLE:
@@ -814,12 +828,114 @@ def simulate_compiled(
         message=message,
         t_end=t,
         steps=k,
-        path_length=path,
+        path_length=run.args[17],
         min_obstacle_clearance=float(reals[0]),
         collisions=int(counters[2]),
         uav_collisions=int(counters[3]),
         diverged_step=k if code in (BAD_VELOCITY, BLEW_UP) else None,
         events=[],
-        wall_time_s=time.perf_counter() - wall0,
+        wall_time_s=wall,
         engine="compiled",
     )
+
+
+def _pauses(max_steps: int, progress: bool) -> list[int]:
+    """The steps to pause at: where the numpy loop reports progress, then the last step."""
+    if not progress or max_steps <= 0:
+        return [max_steps + 1]
+    j = np.arange(1, PROGRESS_STEPS + 1)
+    return [*np.unique(-(-j * max_steps // PROGRESS_STEPS)).tolist(), max_steps + 1]
+
+
+def simulate_compiled(
+    scenario: Scenario, progress: Callable[[float], None] | None = None
+) -> Result:
+    """Run ``scenario`` in the compiled engine; the same :class:`Result` as
+    :func:`swarmfield.simulate.simulate` gives (see the module docstring for what it covers).
+
+    Raises
+    ------
+    MissingExtraError
+        numba is not installed.
+    ScenarioError
+        The scenario needs something the engine does not compile (:func:`unsupported`).
+    """
+    wall0 = time.perf_counter()
+    run = _prepare(scenario)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        for stop in _pauses(run.max_steps, progress is not None):
+            _run(*run.args, stop)
+            if not run.running:
+                break
+            if progress is not None:
+                progress(stop * scenario.sim.dt)
+    return _result(run, time.perf_counter() - wall0)
+
+
+@contextlib.contextmanager
+def one_thread() -> Iterator[None]:
+    """Compiled code on one thread inside the block, a batch included (for worker processes
+    that are the parallelism themselves); nothing without numba."""
+    if numba is None:
+        yield
+        return
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
+
+
+#: Steps a batch runs between two returns to Python (where Ctrl-C and progress are seen).
+BATCH_PAUSE_STEPS = 20_000
+
+
+def _advance(run: _Run, stop_flag: threading.Event) -> float:
+    """Step ``run`` to its stop, :data:`BATCH_PAUSE_STEPS` at a time (the kernel releases the
+    GIL, so runs on other threads step meanwhile); the seconds it took. Gives up between two
+    pauses once ``stop_flag`` is set."""
+    wall0 = time.perf_counter()
+    stop = 0
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        while run.running and stop <= run.max_steps and not stop_flag.is_set():
+            stop = min(stop + BATCH_PAUSE_STEPS, run.max_steps + 1)
+            _run(*run.args, stop)
+    return time.perf_counter() - wall0
+
+
+def simulate_batch(
+    scenarios: Sequence[Scenario], progress: Callable[[int], None] | None = None
+) -> list[Result]:
+    """Run many scenarios the compiled engine covers side by side on the threads of one
+    process; each result equals :func:`simulate_compiled`'s for the same scenario.
+
+    Every scenario's state is prepared first; then the compiled kernel, which releases the
+    GIL, steps them on ``numba.get_num_threads()`` threads, each to its own stop (so a
+    finished run leaves its thread to the next one). A run's field stays on its thread. The
+    kernel returns to Python every :data:`BATCH_PAUSE_STEPS` steps, where Ctrl-C stops the
+    batch. ``progress`` is told how many runs have finished, as each does; a result's
+    ``wall_time_s`` is the time its own steps took.
+
+    Raises
+    ------
+    MissingExtraError
+        numba is not installed.
+    ScenarioError
+        A scenario needs something the engine does not compile (:func:`unsupported`).
+    """
+    runs = [_prepare(sc, threads=False) for sc in scenarios]
+    walls = [0.0] * len(runs)
+    stop_flag = threading.Event()
+    workers = max(1, min(numba.get_num_threads(), len(runs)))
+    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+        futures = {pool.submit(_advance, run, stop_flag): k for k, run in enumerate(runs)}
+        try:
+            for done, future in enumerate(concurrent.futures.as_completed(futures), start=1):
+                walls[futures[future]] = future.result()
+                if progress is not None:
+                    progress(done)
+        except BaseException:  # Ctrl-C: the threads stop at their next pause
+            stop_flag.set()
+            raise
+    return [_result(run, wall) for run, wall in zip(runs, walls, strict=True)]

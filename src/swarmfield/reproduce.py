@@ -18,7 +18,7 @@ from typing import Any
 from swarmfield import paper
 from swarmfield.result import Result, strict_json
 from swarmfield.scenario import Scenario, load_scenario
-from swarmfield.simulate import simulate
+from swarmfield.simulate import simulate_batch
 
 DIRECTIONS = ("sign", "sat", "smooth")
 #: The converged runs use the case's time step divided by this.
@@ -195,24 +195,48 @@ def run_experiment(
         :func:`swarmfield.outdir.staged`): each run goes to ``out/<label>/`` and the rows to
         ``out/comparison.json``.
     on_run
-        Called after each run, for progress reporting.
+        Called with each case's row and result as soon as its runs are done (for progress;
+        the runs go through :func:`swarmfield.simulate.simulate_batch`, so the compiled ones
+        come first, together).
+
+    Returns
+    -------
+    list[Comparison]
+        One row per case, in the experiment's order.
     """
-    rows = []
-    for case in EXPERIMENTS[name]():
-        scenario: Scenario = load_scenario(case.path, case.overrides)
-        result = simulate(scenario)
-        converged = None
+    cases = list(EXPERIMENTS[name]())
+    scenarios: list[Scenario] = []
+    parts: list[list[int]] = []  # each case's run, then its converged run
+    for case in cases:
+        scenario = load_scenario(case.path, case.overrides)
+        parts.append([len(scenarios)])
+        scenarios.append(scenario)
         if case.converged:
             fine = f"sim.dt={scenario.sim.dt / CONVERGED_DT_DIVISOR:.6e}"
-            converged = simulate(load_scenario(case.path, [*case.overrides, fine])).summary()
-        row = Comparison(case.label, result.summary(), case.paper, case.expected, converged)
-        if out is not None:
-            (out / case.label).mkdir()
-            result.write(out / case.label)
-        rows.append(row)
-        if on_run is not None:
-            on_run(row, result)
+            parts[-1].append(len(scenarios))
+            scenarios.append(load_scenario(case.path, [*case.overrides, fine]))
+    results: dict[int, Result] = {}
+    rows: dict[int, Comparison] = {}
+
+    def finished(i: int, result: Result) -> None:
+        """Make a case's row as soon as its runs are in (the batch's first, then numpy's)."""
+        results[i] = result
+        for k, case in enumerate(cases):
+            if k in rows or not all(j in results for j in parts[k]):
+                continue
+            main = results[parts[k][0]]
+            converged = results[parts[k][1]].summary() if case.converged else None
+            row = Comparison(case.label, main.summary(), case.paper, case.expected, converged)
+            rows[k] = row
+            if out is not None:
+                (out / case.label).mkdir()
+                main.write(out / case.label)
+            if on_run is not None:
+                on_run(row, main)
+
+    simulate_batch(scenarios, finished)
+    ordered = [rows[k] for k in range(len(cases))]
     if out is not None:
-        text = strict_json([r.as_dict() for r in rows])
+        text = strict_json([r.as_dict() for r in ordered])
         (out / "comparison.json").write_text(text, encoding="utf-8")
-    return rows
+    return ordered

@@ -23,7 +23,7 @@ pass a UAV unseen).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -148,6 +148,36 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     if compiled.chosen(scenario):
         return compiled.simulate_compiled(scenario, progress)
     return simulate_numpy(scenario, progress)
+
+
+def simulate_batch(
+    scenarios: Sequence[Scenario],
+    on_result: Callable[[int, Result], None] | None = None,
+) -> list[Result]:
+    """Run many scenarios, each to the same :class:`Result` :func:`simulate` gives it.
+
+    Those the compiled engine runs (:func:`swarmfield.compiled.chosen`) go together into one
+    compiled batch (:func:`swarmfield.compiled.simulate_batch`, spread over the threads), the
+    others one by one in numpy. ``on_result(i, result)`` is called as each result is ready:
+    the batch's when it ends, then each numpy run's; the returned list is in input order.
+    """
+    from swarmfield import compiled
+
+    results: list[Result | None] = [None] * len(scenarios)
+    batch = [i for i, sc in enumerate(scenarios) if compiled.chosen(sc)]
+    if batch:
+        for i, result in zip(
+            batch, compiled.simulate_batch([scenarios[i] for i in batch]), strict=True
+        ):
+            results[i] = result
+            if on_result is not None:
+                on_result(i, result)
+    for i, sc in enumerate(scenarios):
+        if results[i] is None:
+            results[i] = simulate_numpy(sc)
+            if on_result is not None:
+                on_result(i, results[i])
+    return results  # type: ignore[return-value]
 
 
 def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Result:

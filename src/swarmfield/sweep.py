@@ -41,7 +41,8 @@ from pydantic import Field, ValidationError, model_validator
 from swarmfield.errors import OutputError, ScenarioError, SweepError, missing_extra
 from swarmfield.outdir import MARKER, check_target, staged, write_file
 from swarmfield.scenario import Section, parse_assignments, set_values, validation_message
-from swarmfield.traps import FIGURE_TYPES, arrow_type, run_row
+from swarmfield.simulate import simulate_batch
+from swarmfield.traps import FIGURE_TYPES, arrow_type, result_row, validated
 from swarmfield.worlds import FAMILIES, family_params, generate
 from swarmfield.yamlio import dump_yaml, read_yaml
 
@@ -323,14 +324,13 @@ def run_data(sweep: Sweep, run: dict[str, Any]) -> tuple[dict[str, Any], str]:
     return set_values(data, values), source
 
 
-def run_one(sweep: Sweep, run: dict[str, Any]) -> dict[str, Any]:
-    """One run's row: its identity and parameters, then every figure of
-    :func:`swarmfield.traps.run_row` (``refused`` with the reason where the parameters make
-    the scenario invalid). Without ``planners`` the planner is the scenario's own."""
+def _prepared(sweep: Sweep, run: dict[str, Any]) -> tuple[dict[str, Any], Any]:
+    """A run's identity and parameters (planner and seed filled in where the scenario chose
+    them), and its validated scenario or the row of its refusal."""
     try:
         data, source = run_data(sweep, run)
     except ScenarioError as err:  # family parameters that leave no room, say
-        return {**run, "status": "refused", "reached": False, "refused": str(err)}
+        return run, {"status": "refused", "reached": False, "refused": str(err)}
     if run["planner"] is None or run["seed"] is None:  # the scenario's own, as a column
         from swarmfield.scenario import PlannerSpec, Scenario
 
@@ -343,12 +343,22 @@ def run_one(sweep: Sweep, run: dict[str, Any]) -> dict[str, Any]:
             "planner": run["planner"] or str(name or PlannerSpec().name),
             "seed": run["seed"] if run["seed"] is not None else seed,
         }
-    return {**run, **run_row(data, [], source)}
+    return run, validated(data, [], source)
 
 
 def run_batch(sweep: Sweep, runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The rows of a batch of runs, in order (the unit of work shipped to a worker)."""
-    return [run_one(sweep, run) for run in runs]
+    """The rows of a batch of runs, in order (the unit of work shipped to a worker): each
+    run's identity and parameters, then every figure of :func:`swarmfield.traps.result_row`
+    (``refused`` with the reason where the parameters make the scenario invalid; without
+    ``planners`` the planner is the scenario's own). The valid scenarios go through
+    :func:`swarmfield.simulate.simulate_batch` together."""
+    prepared = [_prepared(sweep, run) for run in runs]
+    scenarios = [sc for _, sc in prepared if not isinstance(sc, dict)]
+    results = iter(simulate_batch(scenarios))
+    return [
+        {**run, **(sc if isinstance(sc, dict) else result_row(next(results)))}
+        for run, sc in prepared
+    ]
 
 
 def check(sweep: Sweep) -> None:
@@ -587,7 +597,12 @@ def run_sweep(
 
 
 def _batch_job(job: tuple[Sweep, list[dict[str, Any]]]) -> list[dict[str, Any]]:
-    return run_batch(*job)
+    """A worker's batch; the workers are the parallelism, so its compiled batch keeps to one
+    thread (no more threads than cores)."""
+    from swarmfield.compiled import one_thread
+
+    with one_thread():
+        return run_batch(*job)
 
 
 def _local_results(

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from swarmfield.errors import ScenarioError
-from swarmfield.scenario import apply_overrides, scenario_from_dict
+from swarmfield.result import Result
+from swarmfield.scenario import Scenario, apply_overrides, scenario_from_dict
 from swarmfield.simulate import simulate
 
 CONSTRUCTIONS = ("circles", "rectangles", "polygon")
@@ -182,15 +183,26 @@ def _run_one(job: tuple[int, int, int, str, tuple[str, ...]]) -> dict[str, Any]:
     return {**head, **run_row(data, [*sets, f"planner.name={planner}"], spec_name(spec))}
 
 
+def validated(data: dict[str, Any], overrides: list[str], source: str) -> Scenario | dict[str, Any]:
+    """The scenario of ``data`` with ``overrides``, or the row of a run they make invalid
+    (status ``refused`` and the reason)."""
+    try:
+        given = apply_overrides(data, overrides) if overrides else data  # validation reads only
+        return scenario_from_dict(given, source=source)
+    except ScenarioError as err:
+        return {"status": "refused", "reached": False, "refused": str(err)}
+
+
 def run_row(data: dict[str, Any], overrides: list[str], source: str) -> dict[str, Any]:
     """The summary figures of one run of ``data`` with ``overrides`` (a row of a benchmark
     table), or a row with status ``refused`` and the reason when they make it invalid."""
-    try:
-        given = apply_overrides(data, overrides) if overrides else data  # validation reads only
-        scenario = scenario_from_dict(given, source=source)
-    except ScenarioError as err:
-        return {"status": "refused", "reached": False, "refused": str(err)}
-    s = simulate(scenario).summary()
+    scenario = validated(data, overrides, source)
+    return scenario if isinstance(scenario, dict) else result_row(simulate(scenario))
+
+
+def result_row(result: Result) -> dict[str, Any]:
+    """A run's row of a benchmark table: every scalar summary figure and the path ratios."""
+    s = result.summary()
     ratios = s["path_ratio"]
     return {
         "refused": None,

@@ -79,8 +79,6 @@ def world(n: int, m: int, steps: int, seed: int = 0) -> dict:
 
 def cell(n: int, m: int, engine: str, steps: int, repeats: int) -> dict:
     """One throughput cell, in this process: median UAV-steps/s and the peak RSS."""
-    import resource
-
     from swarmfield.scenario import scenario_from_dict
     from swarmfield.simulate import simulate
 
@@ -96,8 +94,23 @@ def cell(n: int, m: int, engine: str, steps: int, repeats: int) -> dict:
         t0 = time.perf_counter()
         r = simulate(sc)
         times.append(time.perf_counter() - t0)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    return {"rate": n * r.steps / statistics.median(times), "peak_mib": peak, "steps": r.steps}
+    return {
+        "rate": n * r.steps / statistics.median(times),
+        "peak_mib": peak_mib(),
+        "steps": r.steps,
+    }
+
+
+def peak_mib() -> float:
+    """This process's peak resident memory: ``VmHWM`` of its address space (``ru_maxrss``
+    survives ``exec`` on Linux, so a child started by a large parent would report the
+    parent's)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    import resource  # not Linux: the nearest figure there is
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def in_subprocess(args: list[str], env: dict | None = None) -> dict:

@@ -891,17 +891,21 @@ def one_thread() -> Iterator[None]:
 BATCH_PAUSE_STEPS = 20_000
 
 
-def _advance(run: _Run, stop_flag: threading.Event) -> float:
-    """Step ``run`` to its stop, :data:`BATCH_PAUSE_STEPS` at a time (the kernel releases the
-    GIL, so runs on other threads step meanwhile); the seconds it took. Gives up between two
-    pauses once ``stop_flag`` is set."""
+def _alone(scenario: Scenario, stop_flag: threading.Event) -> Result | None:
+    """One run of a batch, on the calling thread: prepared, stepped to its stop
+    :data:`BATCH_PAUSE_STEPS` at a time (the kernel releases the GIL, so runs on other threads
+    step meanwhile) and trimmed to its recorded frames. Gives up between two pauses once
+    ``stop_flag`` is set (``None`` if it was set before the run began)."""
+    if stop_flag.is_set():
+        return None
     wall0 = time.perf_counter()
+    run = _prepare(scenario, threads=False)
     stop = 0
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         while run.running and stop <= run.max_steps and not stop_flag.is_set():
             stop = min(stop + BATCH_PAUSE_STEPS, run.max_steps + 1)
             _run(*run.args, stop)
-    return time.perf_counter() - wall0
+    return _result(run, time.perf_counter() - wall0)
 
 
 def simulate_batch(
@@ -910,12 +914,13 @@ def simulate_batch(
     """Run many scenarios the compiled engine covers side by side on the threads of one
     process; each result equals :func:`simulate_compiled`'s for the same scenario.
 
-    Every scenario's state is prepared first; then the compiled kernel, which releases the
-    GIL, steps them on ``numba.get_num_threads()`` threads, each to its own stop (so a
-    finished run leaves its thread to the next one). A run's field stays on its thread. The
-    kernel returns to Python every :data:`BATCH_PAUSE_STEPS` steps, where Ctrl-C stops the
-    batch. ``progress`` is told how many runs have finished, as each does; a result's
-    ``wall_time_s`` is the time its own steps took.
+    Every scenario is checked first; then ``numba.get_num_threads()`` threads each take the
+    next scenario, prepare its state, step it to its stop in the compiled kernel (which
+    releases the GIL) and trim its recording, so only as many full-size recordings exist at
+    once as there are threads. A run's field stays on its thread. The kernel returns to
+    Python every :data:`BATCH_PAUSE_STEPS` steps, where Ctrl-C stops the batch. ``progress``
+    is told how many runs have finished, as each does; a result's ``wall_time_s`` is the time
+    its own preparation and steps took.
 
     Raises
     ------
@@ -924,18 +929,19 @@ def simulate_batch(
     ScenarioError
         A scenario needs something the engine does not compile (:func:`unsupported`).
     """
-    runs = [_prepare(sc, threads=False) for sc in scenarios]
-    walls = [0.0] * len(runs)
+    for sc in scenarios:
+        check(sc)
+    results: list[Result | None] = [None] * len(scenarios)
     stop_flag = threading.Event()
-    workers = max(1, min(numba.get_num_threads(), len(runs)))
+    workers = max(1, min(numba.get_num_threads(), len(scenarios)))
     with concurrent.futures.ThreadPoolExecutor(workers) as pool:
-        futures = {pool.submit(_advance, run, stop_flag): k for k, run in enumerate(runs)}
+        futures = {pool.submit(_alone, sc, stop_flag): k for k, sc in enumerate(scenarios)}
         try:
             for done, future in enumerate(concurrent.futures.as_completed(futures), start=1):
-                walls[futures[future]] = future.result()
+                results[futures[future]] = future.result()
                 if progress is not None:
                     progress(done)
         except BaseException:  # Ctrl-C: the threads stop at their next pause
             stop_flag.set()
             raise
-    return [_result(run, wall) for run, wall in zip(runs, walls, strict=True)]
+    return results  # type: ignore[return-value]

@@ -273,7 +273,7 @@ def test_a_batch_gives_each_scenario_its_own_run():
 def test_a_batch_paused_often_or_on_one_thread_is_the_same(monkeypatch):
     scenarios = _batch_scenarios()[:6]
     whole = compiled.simulate_batch(scenarios)
-    monkeypatch.setattr(compiled, "BATCH_PAUSE_STEPS", 37)
+    monkeypatch.setattr(compiled, "BATCH_PAUSE_UAV_STEPS", 37)  # a pause every 3-37 steps
     seen: list[int] = []
     paused = compiled.simulate_batch(scenarios, progress=seen.append)
     for a, b in zip(whole, paused, strict=True):
@@ -310,7 +310,7 @@ def test_ctrl_c_stops_a_batch_at_its_next_pause(monkeypatch):
     """A KeyboardInterrupt while the batch runs (here raised by the progress callback after
     the first finished run) stops the other threads at their next pause and propagates."""
     scenarios = _batch_scenarios()[:8]
-    monkeypatch.setattr(compiled, "BATCH_PAUSE_STEPS", 5)
+    monkeypatch.setattr(compiled, "BATCH_PAUSE_UAV_STEPS", 5)
 
     def interrupt(done: int) -> None:
         raise KeyboardInterrupt

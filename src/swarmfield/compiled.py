@@ -887,23 +887,25 @@ def one_thread() -> Iterator[None]:
         numba.set_num_threads(before)
 
 
-#: Steps a batch runs between two returns to Python (where Ctrl-C and progress are seen).
-BATCH_PAUSE_STEPS = 20_000
+#: UAV-steps a run of a batch makes between two returns to Python, where Ctrl-C is seen
+#: (20,000 steps of five UAVs, 100 of a thousand: well under a second either way).
+BATCH_PAUSE_UAV_STEPS = 100_000
 
 
 def _alone(scenario: Scenario, stop_flag: threading.Event) -> Result | None:
     """One run of a batch, on the calling thread: prepared, stepped to its stop
-    :data:`BATCH_PAUSE_STEPS` at a time (the kernel releases the GIL, so runs on other threads
-    step meanwhile) and trimmed to its recorded frames. Gives up between two pauses once
-    ``stop_flag`` is set (``None`` if it was set before the run began)."""
+    :data:`BATCH_PAUSE_UAV_STEPS` UAV-steps at a time (the kernel releases the GIL, so runs
+    on other threads step meanwhile) and trimmed to its recorded frames. Gives up between two
+    pauses once ``stop_flag`` is set (``None`` if it was set before the run began)."""
     if stop_flag.is_set():
         return None
     wall0 = time.perf_counter()
     run = _prepare(scenario, threads=False)
+    pause = max(1, BATCH_PAUSE_UAV_STEPS // max(scenario.n, 1))
     stop = 0
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         while run.running and stop <= run.max_steps and not stop_flag.is_set():
-            stop = min(stop + BATCH_PAUSE_STEPS, run.max_steps + 1)
+            stop = min(stop + pause, run.max_steps + 1)
             _run(*run.args, stop)
     return _result(run, time.perf_counter() - wall0)
 
@@ -918,9 +920,9 @@ def simulate_batch(
     next scenario, prepare its state, step it to its stop in the compiled kernel (which
     releases the GIL) and trim its recording, so only as many full-size recordings exist at
     once as there are threads. A run's field stays on its thread. The kernel returns to
-    Python every :data:`BATCH_PAUSE_STEPS` steps, where Ctrl-C stops the batch. ``progress``
-    is told how many runs have finished, as each does; a result's ``wall_time_s`` is the time
-    its own preparation and steps took.
+    Python every :data:`BATCH_PAUSE_UAV_STEPS` UAV-steps, where Ctrl-C stops the batch.
+    ``progress`` is told how many runs have finished, as each does; a result's
+    ``wall_time_s`` is the time its own preparation and steps took.
 
     Raises
     ------
@@ -929,6 +931,8 @@ def simulate_batch(
     ScenarioError
         A scenario needs something the engine does not compile (:func:`unsupported`).
     """
+    if not scenarios:
+        return []
     for sc in scenarios:
         check(sc)
     results: list[Result | None] = [None] * len(scenarios)

@@ -100,8 +100,8 @@ def test_links_follow_the_formation_edges(escape_run):
     fig = replay.replay_figure(result, max_frames=5)
     links = _trace(fig, "links")
     edges = result.scenario.formation_model.edges
-    xs = [x for x in links.x]
-    assert xs.count(None) == len(edges) - 1
+    xs = np.asarray(links.x, dtype=float)
+    assert np.isnan(xs).sum() == len(edges) - 1  # a break between two links
     i, j = edges[0]
     assert xs[:2] == pytest.approx([result.X[0, i, 0], result.X[0, j, 0]], abs=1e-6)
 
@@ -206,17 +206,17 @@ def test_page_in_a_real_browser(run, request, tmp_path):
             page.wait_for_function("document.getElementById('replay')?._fullLayout")
             gd = "document.getElementById('replay')"
             uavs = page.evaluate(f"{gd}.data.findIndex(t => t.name === 'UAVs')")
-            before = page.evaluate(f"{gd}.data[{uavs}].x")
+            before = page.evaluate(f"Array.from({gd}._fullData[{uavs}].x)")
             np.testing.assert_allclose(before, result.X[0, :, 0], atol=1e-6)
             rail = page.locator(".slider-rail-rect").bounding_box()
             page.mouse.click(rail["x"] + rail["width"] - 2, rail["y"] + rail["height"] / 2)
-            page.wait_for_function(f"{gd}.data[{uavs}].x[0] !== {before[0]}")
-            after = page.evaluate(f"{gd}.data[{uavs}].x")
+            page.wait_for_function(f"{gd}._fullData[{uavs}].x[0] !== {before[0]}")
+            after = page.evaluate(f"Array.from({gd}._fullData[{uavs}].x)")
             np.testing.assert_allclose(after, result.X[-1, :, 0], atol=1e-6)
             # hover the leader's marker where it is drawn now
             x, y = page.evaluate(
                 f"""(() => {{ const g = {gd}, L = g._fullLayout, r = g.getBoundingClientRect();
-                const t = g.data[{uavs}];
+                const t = g._fullData[{uavs}];
                 return [r.left + L._size.l + L.xaxis.l2p(t.x[0]),
                         r.top + L._size.t + L.yaxis.l2p(t.y[0])]; }})()"""
             )

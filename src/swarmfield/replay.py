@@ -87,13 +87,11 @@ def _gapped(pieces: list[np.ndarray], d: int) -> np.ndarray:
     return np.vstack([p for piece in pieces for p in (piece, gap)][:-1])
 
 
-def _xy(points: np.ndarray) -> dict[str, list[float | None]]:
-    """Plotly coordinates (``x``, ``y`` and in 3D ``z``), NaN written as a gap (``None``)."""
-    names = "xyz"[: points.shape[1]]
-    return {
-        a: [None if np.isnan(v) else round(float(v), DIGITS) for v in points[:, k]]
-        for k, a in enumerate(names)
-    }
+def _xy(points: np.ndarray) -> dict[str, np.ndarray]:
+    """Plotly coordinates (``x``, ``y`` and in 3D ``z``) as arrays, NaN for a gap (written as
+    ``null``, which plotly.js draws as a break)."""
+    rounded = np.round(points, DIGITS)
+    return {a: rounded[:, k] for k, a in enumerate("xyz"[: points.shape[1]])}
 
 
 def _outlines_2d(world: World, margin: float) -> np.ndarray:

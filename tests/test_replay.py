@@ -88,6 +88,10 @@ def test_escape_events_are_marked_where_they_began_and_ended(escape_run):
     starts = _trace(fig, "escape start")
     np.testing.assert_allclose(starts.x, [e["trap"][0] for e in escapes], atol=1e-6)
     assert all(f"UAV {e['uav']}" in text for e, text in zip(escapes, starts.text, strict=True))
+    ends = _trace(fig, "escape end")
+    finished = [e for e in escapes if e["t_end"] is not None]
+    want = ["triangle-up" if e["outcome"] == "escaped" else "x" for e in finished]
+    assert list(ends.marker.symbol) == want and "triangle-up" in want
     colours = {c.lower() for c in replay.uav_colours(result.scenario.n)}
     for name in ("escape start", "escape end"):
         trace = [t for t in fig.data if t.name == name]

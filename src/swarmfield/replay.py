@@ -38,9 +38,13 @@ DIGITS = 6
 LINK_COLOUR = "#737373"
 OBSTACLE_COLOUR = "#404040"
 ZONE_COLOUR = "rgba(0, 0, 0, 0.08)"
-#: Escape markers: shapes and colours no UAV uses (UAV colours come from tab10 after black).
-ESCAPE_START = {"symbol": "triangle-down", "color": "#ffffff", "line": "#000000"}
-ESCAPE_END = {"symbol": "triangle-up", "color": "#ffffff", "line": "#000000"}
+#: Escape markers, white with a black edge (no UAV's colour), as in the figures: where an
+#: escape began, where it got out, where it gave up (2D symbols, then 3D ones).
+ESCAPE_SYMBOLS = {
+    "start": ("triangle-down", "diamond"),
+    "escaped": ("triangle-up", "square"),
+    "failed": ("x", "x"),
+}
 HOVER = (
     "UAV %{customdata[0]}<br>t = %{customdata[1]:.4g} s<br>speed %{customdata[2]:.4g}"
     "<br>deviation %{customdata[3]:.4g}<extra></extra>"
@@ -150,8 +154,8 @@ def _solids_3d(go: Any, world: World) -> list[Any]:
 
 
 def _events(go: Any, result: Result, d: int) -> list[Any]:
-    """Markers where each escape began (the trap) and where it ended."""
-    starts, ends, start_text, end_text = [], [], [], []
+    """Markers where each escape began (the trap) and where it ended (got out or gave up)."""
+    starts, ends, start_text, end_text, end_kind = [], [], [], [], []
     for e in (e for e in result.events if e.get("kind") == "escape"):
         starts.append(np.asarray(e["trap"], dtype=float)[:d])
         start_text.append(f"UAV {e['uav']} trapped at t = {e['t_start']:.4g} s")
@@ -159,17 +163,21 @@ def _events(go: Any, result: Result, d: int) -> list[Any]:
             k = int(min(np.searchsorted(result.t, e["t_end"]), len(result.t) - 1))
             ends.append(result.X[k, e["uav"] - 1])
             end_text.append(f"UAV {e['uav']} {e['outcome']} at t = {e['t_end']:.4g} s")
+            end_kind.append("escaped" if e["outcome"] == "escaped" else "failed")
     scatter = go.Scatter if d == 2 else go.Scatter3d
+    which = 0 if d == 2 else 1
     traces = []
-    for points, text, look, name in (
-        (starts, start_text, ESCAPE_START, "escape start"),
-        (ends, end_text, ESCAPE_END, "escape end"),
+    for points, text, kinds, name in (
+        (starts, start_text, ["start"] * len(starts), "escape start"),
+        (ends, end_text, end_kind, "escape end"),
     ):
         if points:
-            marker = {"symbol": look["symbol"], "color": look["color"], "size": 11 if d == 2 else 6}
-            marker["line"] = {"color": look["line"], "width": 1.5}
-            if d == 3:  # Scatter3d has no triangles
-                marker["symbol"] = "diamond" if name == "escape start" else "square"
+            marker = {
+                "symbol": [ESCAPE_SYMBOLS[k][which] for k in kinds],
+                "color": "#ffffff",
+                "size": 11 if d == 2 else 6,
+                "line": {"color": "#000000", "width": 1.5},
+            }
             traces.append(
                 scatter(
                     **_xy(np.array(points)),

@@ -40,6 +40,15 @@ def escape_run(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def trap_3d_run(tmp_path_factory):
+    """The 3D cup, shortened: a rotatable scene with boxes and an escape."""
+    result = simulate(load_scenario(SCENARIOS / "example-3d-trap.yaml", ["sim.t_max=0.15"]))
+    folder = tmp_path_factory.mktemp("runs") / "cup"
+    result.save(folder)
+    return folder, result
+
+
+@pytest.fixture(scope="module")
 def hostile_run(tmp_path_factory):
     data = dict(PAPER_41, name=HOSTILE, sim={"dt": 1e-3, "t_max": 0.05, "tol": 0.01})
     result = simulate(scenario_from_dict(data))
@@ -185,10 +194,11 @@ def test_missing_plotly_names_the_extra(escape_run, monkeypatch, tmp_path, modul
 
 
 @pytest.mark.skipif(BROWSER is None, reason="no chromium installed (apt-get install chromium)")
-@pytest.mark.parametrize("run", ["escape_run", "hostile_run"])
+@pytest.mark.parametrize("run", ["escape_run", "hostile_run", "trap_3d_run"])
 def test_page_in_a_real_browser(run, request, tmp_path):
-    """Loads with no console error, the slider moves the markers, hover names the UAV, and
-    the screenshot is not blank; the hostile title runs no script."""
+    """Loads with no console error, the slider moves the markers, hover names the UAV (in
+    2D, where a marker's pixel is known), and the screenshot is not blank; the hostile title
+    runs no script."""
     playwright = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
     from matplotlib.image import imread
 
@@ -217,18 +227,11 @@ def test_page_in_a_real_browser(run, request, tmp_path):
             page.wait_for_function(f"{gd}._fullData[{uavs}].x[0] !== {before[0]}")
             after = page.evaluate(f"Array.from({gd}._fullData[{uavs}].x)")
             np.testing.assert_allclose(after, result.X[-1, :, 0], atol=1e-6)
-            # hover the leader's marker where it is drawn now
-            x, y = page.evaluate(
-                f"""(() => {{ const g = {gd}, L = g._fullLayout, r = g.getBoundingClientRect();
-                const t = g._fullData[{uavs}];
-                return [r.left + L._size.l + L.xaxis.l2p(t.x[0]),
-                        r.top + L._size.t + L.yaxis.l2p(t.y[0])]; }})()"""
-            )
-            page.mouse.move(x, y)
-            page.wait_for_selector(".hovertext", timeout=5000)
-            hover = page.locator(".hovertext").first.text_content()
-            # the marker or a path point under it (paths pass under the markers)
-            assert re.fullmatch(r"UAV \d+t = [\d.e+-]+ sspeed [\d.e+-]+deviation [\d.e+-]+", hover)
+            if result.scenario.dim == 3:
+                assert page.evaluate(f"{gd}._fullLayout.scene.aspectmode") == "manual"
+                assert page.locator(".gl-container canvas").count() >= 1  # WebGL scene drawn
+            else:  # hover the leader's marker where it is drawn now
+                _hover_leader(page, gd, uavs)
             shot = imread(io.BytesIO(page.screenshot()))
             assert page.evaluate("window.hacked === undefined")
             assert page.title().startswith(result.scenario.name[:10])
@@ -238,6 +241,21 @@ def test_page_in_a_real_browser(run, request, tmp_path):
     assert {r.split(":", 1)[0] for r in requests} == {"file"}  # no network
     ink = (shot[..., :3] < 0.9).any(axis=-1).mean()
     assert 0.02 < ink < 0.9, ink  # neither blank nor a solid block
+
+
+def _hover_leader(page, gd: str, uavs: int) -> None:
+    """Move the mouse onto the leader's marker; the hover box names a UAV, its time, speed
+    and deviation (the marker's, or a path point's under it: paths pass under markers)."""
+    x, y = page.evaluate(
+        f"""(() => {{ const g = {gd}, L = g._fullLayout, r = g.getBoundingClientRect();
+        const t = g._fullData[{uavs}];
+        return [r.left + L._size.l + L.xaxis.l2p(t.x[0]),
+                r.top + L._size.t + L.yaxis.l2p(t.y[0])]; }})()"""
+    )
+    page.mouse.move(x, y)
+    page.wait_for_selector(".hovertext", timeout=5000)
+    hover = page.locator(".hovertext").first.text_content()
+    assert re.fullmatch(r"UAV \d+t = [\d.e+-]+ sspeed [\d.e+-]+deviation [\d.e+-]+", hover)
 
 
 def test_a_large_swarm_gets_a_page_of_bounded_size(monkeypatch, escape_run):

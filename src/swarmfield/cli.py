@@ -181,6 +181,7 @@ class _Console(Console):
 console = _Console(highlight=False, width=max(180, shutil.get_terminal_size().columns))
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)]
+RunDirArg = Annotated[Path, typer.Argument(help="A run folder written by run --out.")]
 SetOpt = Annotated[
     list[str] | None,
     typer.Option(
@@ -323,7 +324,7 @@ def run(
 
 @_command("plot")
 def plot_run(
-    run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
+    run_dir: RunDirArg,
     fmt: FormatOpt = Format.png,
     quiet: QuietOpt = False,
 ) -> None:
@@ -365,9 +366,19 @@ def field(
         console.print(f"wrote {escape(str(out))} (local minima: {minima})")
 
 
+def _from_run_folder(
+    run_dir: Path, out: Path | None, default: str, suffixes: tuple[str, ...]
+) -> tuple[Path, Result]:
+    """A command's output file (``--out``, or ``default`` inside the run folder), checked
+    before the run folder it reads is loaded."""
+    target = run_dir / default if out is None else out
+    check_file(target, "--out", suffixes)
+    return target, Result.load(run_dir)
+
+
 @_command()
 def animate(
-    run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
+    run_dir: RunDirArg,
     out: Annotated[
         Path | None,
         typer.Option("--out", "-o", help="A .gif or .mp4 file [default: RUN_DIR/run.gif]."),
@@ -382,9 +393,7 @@ def animate(
     """Replay a saved run as an animation."""
     from swarmfield.plot import animate as make_animation
 
-    out = run_dir / "run.gif" if out is None else out
-    check_file(out, "--out", (".gif", ".mp4"))
-    result = Result.load(run_dir)
+    out, result = _from_run_folder(run_dir, out, "run.gif", (".gif", ".mp4"))
     frames = make_animation(result, out, fps=fps, speed=speed, trail=trail)
     if not quiet:
         console.print(f"wrote {escape(str(out))} ({frames} frames at {fps} fps)")
@@ -392,7 +401,7 @@ def animate(
 
 @_command()
 def view(
-    run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
+    run_dir: RunDirArg,
     out: Annotated[
         Path | None,
         typer.Option("--out", "-o", help="HTML file [default: RUN_DIR/replay.html]."),
@@ -405,9 +414,7 @@ def view(
     """Write an interactive replay of a saved run: one HTML file that opens in any browser."""
     from swarmfield.replay import write_replay
 
-    out = run_dir / "replay.html" if out is None else out
-    check_file(out, "--out", (".html", ".htm"))
-    result = Result.load(run_dir)
+    out, result = _from_run_folder(run_dir, out, "replay.html", (".html", ".htm"))
     write_replay(result, out, frames)
     if not quiet:
         size = out.stat().st_size / 1e6
@@ -424,7 +431,7 @@ class MissionFormat(str, Enum):
 
 @_command()
 def export(
-    run_dir: Annotated[Path, typer.Argument(help="A run folder written by run --out.")],
+    run_dir: RunDirArg,
     origin: Annotated[
         str,
         typer.Option(

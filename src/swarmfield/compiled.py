@@ -723,8 +723,8 @@ class _Run:
         return int(self.counters[4]) == RUNNING
 
 
-#: Where the counters and the reals are in the kernel's argument tuple.
-COUNTERS, REALS = 23, 24
+#: Where the path lengths, the counters and the reals are in the kernel's argument tuple.
+PATH, COUNTERS, REALS = 17, 23, 24
 
 
 def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
@@ -798,7 +798,7 @@ def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
         lo, hi, path, V, smoothed, inside_before, crossed, X_before, counters, reals,
         rec["k"], rec["X"], rec["u"], rec["force"], rec["goals"], rec["in_zone"],
     )  # fmt: skip
-    assert args[COUNTERS] is counters and args[REALS] is reals
+    assert args[PATH] is path and args[COUNTERS] is counters and args[REALS] is reals
     return _Run(scenario, args, rec, max_steps)
 
 
@@ -828,7 +828,7 @@ def _result(run: _Run, wall: float) -> Result:
         message=message,
         t_end=t,
         steps=k,
-        path_length=run.args[17],
+        path_length=run.args[PATH],
         min_obstacle_clearance=float(reals[0]),
         collisions=int(counters[2]),
         uav_collisions=int(counters[3]),

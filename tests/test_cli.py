@@ -255,7 +255,11 @@ def test_shell_completion_completes_commands_and_options():
         text=True,
     )
     assert done.stdout.split() == ["--planner", "--plot"]
-    done = subprocess.run([SCRIPT, "--show-completion", "bash"], capture_output=True, text=True)
+    # typer detects the shell from the parent process: run it from bash, as a user would
+    # (the trailing command keeps bash from exec-ing the script in its own place)
+    done = subprocess.run(
+        ["bash", "-c", f"'{SCRIPT}' --show-completion; exit $?"], capture_output=True, text=True
+    )
     assert (
         done.returncode == 0
         and "complete -o default -F _swarmfield_completion swarmfield" in done.stdout
@@ -269,6 +273,23 @@ def test_help_shows_flags_without_a_value_type(command):
     res = runner.invoke(app, [*command, "--help"], terminal_width=200)
     assert res.exit_code == 0
     assert "<bool>" not in res.output and "--help" in res.output
+
+
+@pytest.mark.parametrize(
+    ("command", "default"),
+    [
+        (["animate"], "RUN_DIR/run.gif"),
+        (["view"], "RUN_DIR/replay.html"),
+        (["export"], "RUN_DIR/missions-FORMAT"),
+        (["bench", "world"], "FAMILY.yaml"),
+        (["sweep-plot"], "FOLDER/sweep-METRIC-X(-Y).png"),
+    ],
+)
+def test_help_shows_the_default_output_of_each_command(command, default):
+    """Rich reads ``[default: ...]`` in a help text as markup and drops it; the defaults
+    that depend on the input are given to typer as default texts instead."""
+    res = runner.invoke(app, [*command, "--help"], env={"COLUMNS": "200"})
+    assert res.exit_code == 0 and f"[default: ({default})]" in res.output
 
 
 def test_status_prints_as_its_value():

@@ -12,6 +12,9 @@ from swarmfield.scenario import apply_overrides, load_scenario, scenario_from_di
 from swarmfield.simulate import simulate
 from swarmfield.traps import bench_table, run_bench, trap_world
 
+#: Field gains of the metre-and-second worlds below (those of ``examples/custom_scenario.py``).
+METRE_FIELD = {"k_att0": 2, "k_rep": 20, "rho0": 3, "h": 2, "tau": 4}
+
 
 def polar(deg: float, r: float = 1.0) -> np.ndarray:
     a = np.radians(deg)
@@ -149,22 +152,139 @@ def test_escape_time_does_not_depend_on_the_time_step():
     assert coarse.reached and fine.reached and coarse.events and fine.events
     assert coarse.t_end == pytest.approx(fine.t_end, rel=0.05)
     # Escaping UAVs fly no faster than the UAVs do outside escapes (no jumps).
-    speed = np.linalg.norm(fine.u, axis=2)
-    escaping = np.zeros(speed.shape, dtype=bool)
-    for e in fine.events:
-        escaping[(fine.t >= e["t_start"]) & (fine.t <= e["t_end"]), e["uav"] - 1] = True
-    assert escaping.any()
-    assert speed[escaping].max() <= speed[~escaping].max()
+    escaping, elsewhere = _escape_speeds(fine)
+    assert escaping <= elsewhere
 
 
 def test_paper_traps_escape_on_short_arcs(paper_traps):
-    """4.3: the leader's path is at most 1.7 times (left-open) and 1.8 times (bottom-open,
-    1.72 today) the shortest obstacle-free one, and t_end is within 35 % of the paper's
-    (-16 % and +31 % today)."""
-    for trap, bound, published in (("left-open", 1.7, 0.355), ("bottom-open", 1.8, 0.466)):
+    """4.3: the leader's path is at most 1.7 times the shortest obstacle-free one and t_end
+    within 25 % of the paper's, on both traps (1.55 / 1.47 and -14 % / +8 % today)."""
+    for trap, published in (("left-open", 0.355), ("bottom-open", 0.466)):
         s = paper_traps[trap, "dsa-aapf"].summary()
-        assert s["path_ratio"][0] <= bound, trap
-        assert abs(s["t_end"] / published - 1) <= 0.35, trap
+        assert s["path_ratio"][0] <= 1.7, trap
+        assert abs(s["t_end"] / published - 1) <= 0.25, trap
+
+
+def test_followers_follow_the_leaders_trail_instead_of_looping_round_the_trap(paper_traps):
+    """4.3 bottom-open: while the leader is in the U the followers' slots lie in or behind its
+    walls. Aimed at their slots (``follow: slot``), followers are caught outside the U and
+    escape on their own; following the leader's trail while the slot is hidden, none has to."""
+    trail = paper_traps["bottom-open", "dsa-aapf"]
+    assert trail.reached and {e["uav"] for e in trail.events} == {1}
+    path = scenario_path("paper-4.3-bottom-open.yaml")
+    slot = simulate(load_scenario(path, ["planner.escape.follow=slot"]))
+    assert {e["uav"] for e in slot.events} - {1}  # followers escaped on their own
+    assert trail.t_end < slot.t_end
+
+
+def test_a_follower_whose_slot_is_hidden_aims_at_the_newest_trail_point_it_sees():
+    """A box between a follower at (0, -5) and its slot X_1 - D_2 = (0, -0.5): of the leader's
+    trail (-3, -5), (-3, 0), (0, 0) the follower sees the first two past the box's corner, so
+    it aims at (-3, 0); its link is cut meanwhile; once the slot is in sight, the slot again."""
+    from swarmfield.planners import make_planner
+
+    data = {
+        "name": "box",
+        "uavs": {"start": [[0, 0], [0, -5]]},
+        "formation": {"goal": [10, 0], "offsets": [[0, 0], [0, 0.5]], "edges": [[1, 2]]},
+        "obstacles": [{"box": {"min": [-1, -3], "max": [1, -1]}}],
+        "planner": {"name": "dsa-aapf"},
+    }
+    planner = make_planner(scenario_from_dict(data), np.random.default_rng(0))
+    escape = planner.escape
+    escape.trail.clear()
+    escape.trail.extend(np.array(p, dtype=float) for p in ([-3, -5], [-3, 0], [0, 0]))
+    X = np.array([[0.0, 0.0], [0.0, -5.0]])
+    escape._track(X)  # the stall detector's count is 0: a window boundary
+    assert escape.following.tolist() == [False, True]
+    np.testing.assert_array_equal(planner.targets(X), [[10.0, 0.0], [-3.0, 0.0]])
+    assert escape.suspended(X).tolist() == [True]
+    X[1] = [2.0, 0.5]  # the slot (0, -0.5) is in sight over the box
+    escape._track(X)
+    assert not escape.following.any() and escape.suspended(X) is None
+    np.testing.assert_array_equal(planner.targets(X), planner.formation.targets(X))
+
+
+def _flat_wall(extra: list[str]) -> object:
+    """One UAV flying head-on at the flat face of a 6-unit wall, its goal behind it."""
+    data = {
+        "name": "flat-wall",
+        "sim": {"dt": 1e-3, "t_max": 5, "tol": 0.05, "min_clearance": 0.05},
+        "uavs": {"start": [[0, 0]], "gamma": 1},
+        "formation": {"goal": [14, 0]},
+        "obstacles": [{"box": {"min": [6, -3], "max": [7, 3]}}],
+        "planner": {"name": "dsa-aapf", **METRE_FIELD, "controller": {"s": "sat", "phi": "linear"}},
+    }
+    return simulate(scenario_from_dict(apply_overrides(data, extra)))
+
+
+@pytest.mark.parametrize("detection", ["stall", "lookahead"])
+def test_an_escape_from_a_flat_wall_starts_sideways(detection):
+    """Head-on at a flat face the repulsion points straight back: an arc starting along it
+    flies away from the wall and round (path ratio 1.81 stalled at the face, 1.84 looking
+    ahead); starting turned, the shortest traced start (90 degrees at the face: the UAV slides
+    along it), the path is 1.24 / 1.42."""
+    sets = [f"planner.escape.detection={detection}"]
+    turned = _flat_wall(sets)
+    back = _flat_wall([*sets, "planner.escape.start_turns=[0]"])
+    for r in (turned, back):
+        assert r.reached and r.collisions == 0 and len(r.events) == 1
+    assert turned.events[0]["start_turn"] > 0.0 and back.events[0]["start_turn"] == 0.0
+    if detection == "stall":
+        assert turned.events[0]["start_turn"] == 90.0
+    ratio = turned.summary()["path_ratio"][0]
+    assert ratio < 1.5 and ratio < back.summary()["path_ratio"][0] - 0.3
+    assert turned.t_end < back.t_end
+
+
+def test_stall_window_follows_the_scale_of_the_run():
+    """0.01 s at the paper's steps, 20 steps at coarse ones, and with a speed limit the time
+    to fly ten stall distances at the lowest v_max; a set window is kept."""
+    from swarmfield.scenario import EscapeSpec
+
+    spec = EscapeSpec()
+    assert spec.stall_window(1e-4, None) == 0.01
+    assert spec.stall_window(0.01, None) == pytest.approx(0.2)
+    assert spec.stall_window(0.01, np.array([8.0, 4.0])) == pytest.approx(10 * 0.1 / 4)
+    assert EscapeSpec(window=0.05).stall_window(0.01, np.array([4.0])) == 0.05
+
+
+def test_a_uav_flying_steadily_at_its_speed_limit_is_never_taken_as_trapped():
+    """4 m/s at dt = 0.01 past a circle: 0.04 per step. A 0.01 s window (one step) took every
+    step in the zone for a stall (20 failed escapes); the derived window sees none."""
+    data = {
+        "name": "pass",
+        "sim": {"dt": 0.01, "t_max": 20, "tol": 0.05},
+        "uavs": {"start": [[0, 0]], "gamma": 1, "v_max": 4},
+        "formation": {"goal": [20, 0]},
+        "obstacles": [{"circle": {"center": [10, 2.5], "radius": 1}}],
+        "planner": {"name": "dsa-aapf", **METRE_FIELD},
+    }
+    r = simulate(scenario_from_dict(data))
+    assert r.reached and r.events == []
+    short = simulate(scenario_from_dict(apply_overrides(data, ["planner.escape.window=0.01"])))
+    assert short.summary()["escape_failures"] >= 5
+
+
+def _escape_speeds(r) -> tuple[float, float]:
+    """The highest speed of any UAV while it escapes, and while it does not."""
+    speed = np.linalg.norm(r.u, axis=2)
+    escaping = np.zeros(speed.shape, dtype=bool)
+    for e in r.events:
+        escaping[(r.t >= e["t_start"]) & (r.t <= e["t_end"]), e["uav"] - 1] = True
+    assert escaping.any()
+    return float(speed[escaping].max()), float(speed[~escaping].max())
+
+
+def test_a_look_ahead_escape_flies_at_the_speeds_of_the_run():
+    """Trap world 12 of seed 0: the look-ahead predicts the stall next to a wall, where the
+    repulsion is huge; taken as the escape's magnitude it flew the leader at 82,000 units/s
+    (16 times the run's top speed elsewhere). The magnitude is the pull where the UAV is."""
+    _, data = trap_world(0, 12)
+    r = simulate(scenario_from_dict(data))
+    assert r.reached and r.events[0]["uav"] == 1
+    escaping, elsewhere = _escape_speeds(r)
+    assert escaping <= elsewhere
 
 
 def test_lookahead_detection_turns_the_leader_away_before_the_trap():
@@ -209,13 +329,14 @@ def test_no_wall_is_crossed_whatever_the_gain():
 def test_generated_traps_on_a_fixed_set():
     """The first 10 worlds of seed 0, not a chosen handful: every one escaped without a
     collision, on paths within the bounds these worlds give today (leader path_ratio median
-    1.80, p90 1.92; the worst UAV's median 2.65)."""
+    1.48, p90 1.52; the worst UAV's median 1.85; before the look-ahead, start turns and
+    trail 1.80, 1.92 and 2.65)."""
     rows = list(run_bench(["apf", "dsa-aapf"], 10, seed=0, jobs=1))
     table = {t["planner"]: t for t in bench_table(rows)}
     dsa = table["dsa-aapf"]
     assert dsa["success_rate"] == 1.0 and dsa["collisions"] == 0
-    assert dsa["ratio_median"] < 1.9 and dsa["ratio_p90"] < 2.1
-    assert dsa["worst_ratio_median"] < 2.8
+    assert dsa["ratio_median"] < 1.6 and dsa["ratio_p90"] < 1.7
+    assert dsa["worst_ratio_median"] < 2.1
     assert table["apf"]["success_rate"] <= 0.2
     leader = [r["leader_path_ratio"] for r in rows if r["planner"] == "dsa-aapf"]
     assert min(leader) >= 1.0  # no path is shorter than the shortest one

@@ -381,7 +381,7 @@ def animate(
     run_dir: RunDirArg,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="A .gif or .mp4 file [default: RUN_DIR/run.gif]."),
+        typer.Option("--out", "-o", help="A .gif or .mp4 file.", show_default="RUN_DIR/run.gif"),
     ] = None,
     fps: Annotated[int, typer.Option(min=1, max=120, help="Frames per second.")] = 20,
     speed: Annotated[
@@ -404,7 +404,7 @@ def view(
     run_dir: RunDirArg,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="HTML file [default: RUN_DIR/replay.html]."),
+        typer.Option("--out", "-o", help="HTML file.", show_default="RUN_DIR/replay.html"),
     ] = None,
     frames: Annotated[
         int, typer.Option("--frames", min=2, max=2000, help="Most frames on the time slider.")
@@ -465,7 +465,10 @@ def export(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", "-o", help="Folder for the files [default: RUN_DIR/missions-FORMAT]."
+            "--out",
+            "-o",
+            help="Folder for the files.",
+            show_default="RUN_DIR/missions-FORMAT",
         ),
     ] = None,
     force: ForceOpt = False,
@@ -847,7 +850,7 @@ def bench_world(
         ),
     ] = None,
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Scenario file [default: FAMILY.yaml].")
+        Path | None, typer.Option("--out", "-o", help="Scenario file.", show_default="FAMILY.yaml")
     ] = None,
     uavs: Annotated[
         int | None, typer.Option("--uavs", min=1, max=100, help="UAVs per formation.")
@@ -995,7 +998,9 @@ def sweep_plot(
     ] = "planner",
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="Figure file [default: FOLDER/sweep-METRIC-X(-Y).png]."),
+        typer.Option(
+            "--out", "-o", help="Figure file.", show_default="FOLDER/sweep-METRIC-X(-Y).png"
+        ),
     ] = None,
     quiet: QuietOpt = False,
 ) -> None:

@@ -2,11 +2,15 @@
 
 A UAV is **trapped** when it is inside some obstacle's influence zone, farther than
 ``goal_margin`` from its target, and has moved less than ``stall_distance`` over the last
-``window`` seconds (for the deflected escape also ``theta_c > pi / c``); with ``detection:
-lookahead`` the leader is also taken as trapped when its own field, followed ahead of it,
-stalls. It then **flies** out: its velocity is the controller (eq. 19) applied to the escape
-force ``F_e`` of constant magnitude ``||F_rep(t_s)||``, while the other UAVs fly on (followers'
-targets keep following the leader).
+stall window (``window``, or one derived from the run's time step and speed limit,
+:meth:`~swarmfield.scenario.EscapeSpec.stall_window`; for the deflected escape also
+``theta_c > pi / c``); with ``detection: lookahead`` the leader is also taken as trapped when
+its own field, followed ahead of it, stalls. It then **flies** out: its velocity is the
+controller (eq. 19) applied to the escape force ``F_e`` of constant magnitude
+``||F_rep(t_s)||``, while the other UAVs fly on. With ``follow: trail`` a follower whose straight
+way to its slot ``X_1 - D_i`` (eq. 2) is blocked aims at the newest point of the leader's
+trail it can see instead, with its links cut, so it follows the leader out of a trap rather
+than into the wall its slot lies behind.
 
 The annealing decides where ``F_e`` points. Every ``step`` units of path flown (or every Euler
 step, ``step_mode: controller``, as printed) it proposes a new heading, refuses it outright if
@@ -18,14 +22,16 @@ the Metropolis rule (eq. 20) on the chosen energy; the temperature cools geometr
     A uniformly random heading; the energy is the total potential ``U``, as in the SA-APF
     literature.
 ``deflected`` (planner ``dsa-aapf``, eqs. 22-23)
-    ``F_e`` starts as ``F_rep(t_s)`` and turns by ``theta ~ U(0, theta_max]`` toward
-    ``F_att``, ``theta_max = theta_c - pi / c`` capped at ``max_rotation``, and (with
-    ``stop_turning``) no further than ``F_att(t_s)``. A heading into a wall slides along it.
+    ``F_e`` starts as ``F_rep(t_s)`` (or turned from it by one of ``start_turns``, the one
+    whose traced arc is shortest) and turns by ``theta ~ U(0, theta_max]`` toward ``F_att``,
+    ``theta_max = theta_c - pi / c`` capped at ``max_rotation``, and (with ``stop_turning``)
+    no further than ``F_att(t_s)``. A heading into a wall slides along it.
 
 Escaped: ``min_distance`` from the trap and either the way to the target clear
 (``escape_test: sight``) or, as printed, the angle between ``X - X_trap`` and ``F_e(t_s)`` at
 least ``theta0`` (``escape_test: angle``). Rotation sense in 2D: ``direction_rule: trace``
-traces both senses as deterministic arcs and takes the shorter way out; ``cross`` is clockwise
+traces both senses (from every start turn) as deterministic arcs and takes the shorter way
+out; ``cross`` is clockwise
 when ``cross(F_att, F_att - F_rep) < 0``; ``angles`` is the paper's literal polar angle
 comparison, which goes wrong across +-pi. In 3D the force turns in the plane of ``F_rep`` and
 ``F_att``.
@@ -36,6 +42,7 @@ measurements behind each difference.
 
 from __future__ import annotations
 
+from collections import deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -44,6 +51,9 @@ if TYPE_CHECKING:
     from swarmfield.planners import Field, FieldPlanner
     from swarmfield.scenario import EscapeSpec
 
+#: Most points of the leader's trail kept for ``follow: trail`` (the newest; 300 units of
+#: path at the default ``step``).
+MAX_TRAIL = 1000
 #: Rotation cap (degrees) used where the paper's interval ``(0, theta_c - pi/c]`` is empty
 #: and no ``max_rotation`` is set.
 FALLBACK_ROTATION_DEG = 10.0
@@ -186,7 +196,8 @@ class Escape:
         self.path_clearance = settings.clearance + float(sc.radius.max())
         n, d = sc.n, sc.dim
         self.dt = sc.sim.dt
-        self.detector = StallDetector(n, d, max(2, round(settings.window / self.dt)))
+        window = settings.stall_window(self.dt, sc.limit("v_max"))
+        self.detector = StallDetector(n, d, max(2, round(window / self.dt)))
         self.active = np.zeros(n, dtype=bool)
         self.attempts = np.zeros(n, dtype=int)
         self.trap = np.zeros((n, d))
@@ -203,7 +214,42 @@ class Escape:
         self.flown = np.zeros(n)
         self.last = sc.start.copy()
         self.event = np.full(n, -1)
-        self.lookahead_every = max(1, round(settings.window / self.dt))
+        self.lookahead_every = max(1, round(window / self.dt))
+        # the leader's path, a point every `step`, the newest MAX_TRAIL kept
+        self.trail: deque[np.ndarray] = deque([sc.start[0].copy()], maxlen=MAX_TRAIL)
+        self.following = np.zeros(n, dtype=bool)
+        self.trail_point = np.zeros((n, d))
+
+    def targets(self, goals: np.ndarray) -> np.ndarray:
+        """The targets ``goals`` with a trail point in place of each hidden slot
+        (``follow: trail``, :meth:`_track`)."""
+        if not self.following.any():
+            return goals
+        goals = goals.copy()
+        goals[self.following] = self.trail_point[self.following]
+        return goals
+
+    def _track(self, X: np.ndarray) -> None:
+        """Extend the leader's trail and, every window, point each follower whose straight way
+        to its slot ``X_1 - D_i`` is blocked at the newest trail point it can see (none seen:
+        the slot stays)."""
+        if np.linalg.norm(X[0] - self.trail[-1]) >= self.s.step:
+            self.trail.append(X[0].copy())
+        if self.detector.count % self.lookahead_every:
+            return
+        slots = self.planner.formation.targets(X)
+        hidden = np.flatnonzero(~self._path_clear(X[1:], slots[1:])) + 1
+        self.following[:] = False
+        if hidden.size == 0:
+            return
+        trail = np.array(self.trail)[::-1]  # newest first
+        k = trail.shape[0]
+        seen = self._path_clear(np.repeat(X[hidden], k, axis=0), np.tile(trail, (hidden.size, 1)))
+        seen = seen.reshape(hidden.size, k)
+        found = seen.any(axis=1)
+        first = np.argmax(seen, axis=1)
+        self.following[hidden[found]] = True
+        self.trail_point[hidden[found]] = trail[first[found]]
 
     def suspended(self, X: np.ndarray) -> np.ndarray | None:
         """Which communication links (rows of ``formation.edges``) are cut at positions
@@ -215,7 +261,8 @@ class Escape:
         if mode == "never" or edges.size == 0:
             return None
         if mode == "escaping":
-            cut = self.active[edges[:, 0]] | self.active[edges[:, 1]]
+            apart = self.active | self.following
+            cut = apart[edges[:, 0]] | apart[edges[:, 1]]
         else:
             cut = ~self.planner.world.segments_clear(X[edges[:, 0]], X[edges[:, 1]])
         return cut if cut.any() else None
@@ -229,9 +276,11 @@ class Escape:
         f_att: np.ndarray,
         f_rep: np.ndarray,
         goals: np.ndarray,
+        magnitude: np.ndarray | None = None,
     ) -> None:
         """Begin escapes of the UAVs ``new`` from where they are; ``f_att`` and ``f_rep`` are
-        the forces at the trap (rows of ``new``), ``goals`` their targets."""
+        the forces at the trap (rows of ``new``), ``goals`` their targets; ``F_e`` has the
+        magnitude ``||f_rep||`` (section 3.3) unless ``magnitude`` is given."""
         s = self.s
         self.active[new] = True
         self.attempts[new] += 1
@@ -239,10 +288,9 @@ class Escape:
         self.temperature[new] = s.t0
         self.iterations[new] = 0
         self.accepted[new] = 0
-        self.phi[new] = 0.0
         self.flown[new] = 0.0
         self.detector.forget(new)
-        self.magnitude[new] = np.linalg.norm(f_rep, axis=1)
+        self.magnitude[new] = np.linalg.norm(f_rep, axis=1) if magnitude is None else magnitude
         sense = np.zeros(new.size)
         if self.deflected:
             a, b, sense = rotation_basis(f_att, f_rep, s.direction_rule)
@@ -253,13 +301,15 @@ class Escape:
             fallback = np.radians(FALLBACK_ROTATION_DEG) if cap == np.inf else cap
             theta_max = np.where(room > 0, np.minimum(room, cap), fallback)
             phi_cap = theta_c if s.stop_turning else np.full(new.size, np.inf)
+            phi = np.zeros(new.size)
             if s.direction_rule == "trace":
-                turned = self._shortest_arc(X[new], goals, a, b, theta_max, phi_cap)
+                turned, phi = self._shortest_arc(X[new], goals, a, b, theta_max, phi_cap)
                 sense = np.where(np.einsum("pd,pd->p", turned, b) < 0, -sense, sense)
                 b = turned
             self.a[new], self.b[new] = a, b
             self.theta_max[new], self.phi_cap[new] = theta_max, phi_cap
-            self.heading[new] = a
+            self.phi[new] = phi
+            self.heading[new] = np.cos(phi)[:, None] * a + np.sin(phi)[:, None] * b
         else:
             self.heading[new] = self._random_directions(new.size, X.shape[1])
         events = self.planner.events
@@ -273,6 +323,7 @@ class Escape:
                     "t_end": None,
                     "strategy": "deflected" if self.deflected else "random",
                     "direction": _sense_name(sense[k], X.shape[1], self.deflected),
+                    "start_turn": float(np.degrees(self.phi[i])),
                     "trap": X[i].tolist(),
                     "outcome": "unfinished",
                     "iterations": 0,
@@ -289,18 +340,29 @@ class Escape:
         b: np.ndarray,
         theta_max: np.ndarray,
         phi_cap: np.ndarray,
-    ) -> np.ndarray:
-        """``b`` turned round where the arc from ``F_rep`` turning the other way (eq. 22's other
-        sense) is shorter (:meth:`_trace`); where neither gets out, the rule's sense stays."""
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The sense and start of the shortest way out (:meth:`_trace`): ``b`` turned round
+        where an arc turning the other way (eq. 22's other sense) is shorter, and the turn
+        from ``F_rep`` (one of ``start_turns``, at most ``phi_cap``) the arc starts at. Where
+        no arc gets out, the rule's sense and ``F_rep`` itself stay."""
+        p = X.shape[0]
+        starts = np.radians(np.asarray(self.s.start_turns, dtype=float))
+        k = 2 * starts.size  # candidates: both senses x every start turn
+        phi0 = np.minimum(np.repeat(starts, 2 * p).reshape(k, p), phi_cap)
         length = self._trace(
-            np.tile(X, (2, 1)),
-            np.tile(a, (2, 1)),
-            np.concatenate([b, -b]),
-            np.tile(theta_max / 2, 2),
-            np.tile(phi_cap, 2),
-            np.tile(goals, (2, 1)),
-        ).reshape(2, -1)
-        return np.where((length[1] < length[0])[:, None], -b, b)
+            np.tile(X, (k, 1)),
+            np.tile(a, (k, 1)),
+            np.tile(np.concatenate([b, -b]), (starts.size, 1)),
+            np.tile(theta_max / 2, k),
+            np.tile(phi_cap, k),
+            np.tile(goals, (k, 1)),
+            phi0.ravel(),
+        ).reshape(k, p)
+        best = np.argmin(length, axis=0)  # the first (sense of the rule, F_rep) on ties
+        best = np.where(np.isfinite(length.min(axis=0)), best, 0)
+        cols = np.arange(p)
+        flip = (best % 2 == 1)[:, None]
+        return np.where(flip, -b, b), phi0[best, cols]
 
     def _random_directions(self, count: int, d: int) -> np.ndarray:
         direction = self.planner.rng.normal(size=(count, d))
@@ -381,18 +443,20 @@ class Escape:
         theta: np.ndarray,
         phi_cap: np.ndarray,
         goals: np.ndarray,
+        phi0: np.ndarray,
     ) -> np.ndarray:
         """Path length of deterministic escape arcs, ``inf`` where one gets stuck or runs
         past ``max_length`` before the escape test passes.
 
-        Each arc turns by ``theta`` per ``step`` from ``a`` toward ``b``, up to ``phi_cap``,
-        sliding along walls as the flight does; no annealing, no repulsion. Comparing the arcs
-        of both senses picks the shorter way round (the aim of the paper's Fig. 7).
+        Each arc starts turned ``phi0`` from ``a`` and turns by ``theta`` per ``step`` toward
+        ``b``, up to ``phi_cap``, sliding along walls as the flight does; no annealing, no
+        repulsion. Comparing the arcs of both senses picks the shorter way round (the aim of
+        the paper's Fig. 7).
         """
         s = self.s
         trap = X.copy()
         length = np.full(X.shape[0], np.inf)
-        phi = np.zeros(X.shape[0])
+        phi = phi0.copy()
         live = np.arange(X.shape[0])
         for k in range(1, int(np.ceil(s.max_length / s.step)) + 1):
             phi[live] = np.minimum(phi[live] + theta[live], phi_cap[live])
@@ -489,6 +553,8 @@ class Escape:
             stalled = self.detector.push(X) < s.stall_distance
         self.flown[self.active] += np.linalg.norm(X - self.last, axis=1)[self.active]
         self.last = X.copy()
+        if s.follow == "trail":
+            self._track(X)
         idx = np.flatnonzero(self.active)
         if idx.size:
             escaped = self._escaped(X[idx], self.trap[idx], self.a[idx], field.goals[idx])
@@ -518,8 +584,11 @@ class Escape:
             if probe.size:
                 ahead, f_att, f_rep = self._look_ahead(X[probe], field.goals[probe], probe)
                 if ahead.any():
+                    # Directions from the predicted trap; the speed from where the UAV is
+                    # (the repulsion at a predicted stall, close to a wall, can be any size).
                     new = probe[ahead]
-                    self._start(t, X, new, f_att[ahead], f_rep[ahead], field.goals[new])
+                    pull = np.linalg.norm(field.attraction[new], axis=1)
+                    self._start(t, X, new, f_att[ahead], f_rep[ahead], field.goals[new], pull)
         idx = np.flatnonzero(self.active)
         if idx.size == 0:
             return u

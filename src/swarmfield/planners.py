@@ -72,6 +72,12 @@ class FieldPlanner(Planner):
             else Escape(self, scenario.planner.escape, deflected=self.deflected)
         )
 
+    def targets(self, X: np.ndarray) -> np.ndarray:
+        """Virtual targets (eq. 2), with the escape's trail points for followers whose slot is
+        hidden (``planner.escape.follow: trail``)."""
+        goals = self.formation.targets(X)
+        return goals if self.escape is None else self.escape.targets(goals)
+
     def contacts(self, X: np.ndarray) -> Contacts:
         """Repulsion elements within ``rho0``."""
         return self.world.query(X, self.params.rho0)
@@ -131,7 +137,7 @@ class APF(FieldPlanner):
 
     def evaluate(self, X: np.ndarray) -> Field:
         p = self.params
-        goals = self.formation.targets(X)
+        goals = self.targets(X)
         c = self.contacts(X)
         return Field(
             goals,
@@ -151,7 +157,7 @@ class APF(FieldPlanner):
 
     def potential(self, X: np.ndarray, part: str = "total") -> np.ndarray:
         p = self.params
-        goals = self.formation.targets(X)
+        goals = self.targets(X)
         rep = apf.repulsion_potential(self.contacts(X), X.shape[0], p.k_rep, p.rho0)
         if part == "repulsive":
             return rep
@@ -197,7 +203,7 @@ class AAPF(FieldPlanner):
         """Targets (the formation's unless given), contacts, zone flags and adaptive gains
         (eq. 18) at ``X``, for the UAVs ``uavs`` (all by default)."""
         p = self.params
-        goals = self.formation.targets(X) if goals is None else goals
+        goals = self.targets(X) if goals is None else goals
         c = self.contacts(X)
         in_zone = c.clearance < p.rho0
         rho_g = np.linalg.norm(X - goals, axis=1)

@@ -66,6 +66,10 @@ MAX_UAV_STEPS = 20_000_000
 #: Most values one recorded time series may hold (frames x UAVs x axes; 80 MB of floats), and
 #: the most the escape's stall window may hold.
 MAX_RECORDED_VALUES = 10_000_000
+#: The escape's stall window when ``planner.escape.window`` is not set: at least this many
+#: seconds, this many time steps, and the time to fly this many ``stall_distance`` at ``v_max``
+#: (:meth:`EscapeSpec.stall_window`).
+STALL_WINDOW, STALL_WINDOW_STEPS, STALL_WINDOW_DISTANCES = 0.01, 20, 10
 #: Most UAV-edge pairs of polygons the fields evaluate each step (polygons are measured
 #: densely; circles and boxes are culled, :data:`swarmfield.geometry.MAX_CONTACTS`).
 MAX_PAIRS = 2_000_000
@@ -225,15 +229,20 @@ class ControllerSpec(Section):
     mode: Literal["componentwise", "direction"] = "componentwise"
 
 
+#: Turns (degrees) from ``F_rep`` an escape may start at (``planner.escape.start_turns``).
+Degrees = Annotated[float, Field(ge=0, le=180)]
+StartTurns = Annotated[list[Degrees], Field(min_length=1, max_length=8)]
+
+
 class EscapeSpec(Section):
     """``planner.escape``: local-minimum detection and annealing (see :mod:`swarmfield.escape`).
 
     Angles are in degrees. Used by ``sa-apf`` and ``dsa-aapf``.
     """
 
-    detection: Literal["stall", "lookahead"] = "stall"
+    detection: Literal["stall", "lookahead"] = "lookahead"
     lookahead: Positive = 15.0
-    window: Positive = 0.01
+    window: Positive | None = None
     stall_distance: Positive = 0.1
     goal_margin: NonNegative = 0.5
     t0: Positive = 10.0
@@ -244,18 +253,33 @@ class EscapeSpec(Section):
     step: Positive = 0.3
     step_mode: Literal["distance", "controller"] = "distance"
     max_length: Positive = 30.0
-    stop_turning: bool = True
+    stop_turning: bool = False
     clearance: Positive = 0.1
-    min_distance: NonNegative = 1.5
+    min_distance: NonNegative = 0.0
     c: Annotated[float, Field(gt=1, le=MAX_MAGNITUDE)] = 1.28
     theta0: Annotated[float, Field(gt=0, le=180)] = 80.0
     max_rotation: Annotated[float, Field(gt=0, le=180)] | None = 10.0
     direction_rule: Literal["trace", "cross", "angles"] = "trace"
+    start_turns: StartTurns = [0.0, 45.0, 90.0]
     energy: Literal["total", "repulsive"] = "repulsive"
     slide: bool = True
     with_repulsion: bool = False
     escape_test: Literal["sight", "angle"] = "sight"
     suspend_links: Literal["escaping", "blocked", "never"] = "escaping"
+    follow: Literal["slot", "trail"] = "trail"
+
+    def stall_window(self, dt: float, v_max: np.ndarray | None) -> float:
+        """The stall test's window in seconds: ``window`` when set, else the largest of
+        :data:`STALL_WINDOW` (the paper's scale), :data:`STALL_WINDOW_STEPS` steps of ``dt``
+        (enough to average chatter) and, with speed limits, the time to fly
+        :data:`STALL_WINDOW_DISTANCES` ``stall_distance`` at the lowest ``v_max`` (so a UAV
+        flying steadily at a tenth of its top speed is never taken as stalled)."""
+        if self.window is not None:
+            return self.window
+        window = max(STALL_WINDOW, STALL_WINDOW_STEPS * dt)
+        if v_max is not None:
+            window = max(window, STALL_WINDOW_DISTANCES * self.stall_distance / float(v_max.min()))
+        return window
 
     @model_validator(mode="after")
     def _bounded_arcs(self) -> EscapeSpec:
@@ -519,7 +543,7 @@ def _check_work(sc: Scenario) -> None:
         )
     from swarmfield.planners import PLANNERS
 
-    window = sc.planner.escape.window / sim.dt
+    window = sc.planner.escape.stall_window(sim.dt, sc.limit("v_max")) / sim.dt
     if "escape" in PLANNERS[sc.planner.name].uses and window * n * d > MAX_RECORDED_VALUES:
         raise ScenarioError(
             f"planner.escape.window: {window:.3g} steps of sim.dt x {n} UAVs x {d} axes is over "

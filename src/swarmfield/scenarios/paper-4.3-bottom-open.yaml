@@ -48,5 +48,7 @@ planner:
   h: [40, 4, 4, 4, 4]
   tau: [27, 4, 4, 4, 4]
   controller: {s: sat, phi: fixed-time}
-  escape: {t0: 10, beta: 0.99, c: 1.28, theta0: 72}
+  # The paper detects a trap once the UAV is stuck in it (its Fig. 21 shows the leader inside
+  # the U); swarmfield's default looks ahead and turns before the U (docs/escape.md).
+  escape: {t0: 10, beta: 0.99, c: 1.28, theta0: 72, detection: stall}
 seed: 0

@@ -250,8 +250,9 @@ def test_stall_window_follows_the_scale_of_the_run():
 
 
 def test_a_uav_flying_steadily_at_its_speed_limit_is_never_taken_as_trapped():
-    """4 m/s at dt = 0.01 past a circle: 0.04 per step. A 0.01 s window (one step) took every
-    step in the zone for a stall (20 failed escapes); the derived window sees none."""
+    """4 m/s at dt = 0.01 past a circle: 0.04 per step. A 0.01 s window (one step) takes a
+    step in the zone for a stall and starts an escape the UAV does not need (20, all failed,
+    while escapes had to fly min_distance = 1.5 before ending); the derived window none."""
     data = {
         "name": "pass",
         "sim": {"dt": 0.01, "t_max": 20, "tol": 0.05},
@@ -263,7 +264,7 @@ def test_a_uav_flying_steadily_at_its_speed_limit_is_never_taken_as_trapped():
     r = simulate(scenario_from_dict(data))
     assert r.reached and r.events == []
     short = simulate(scenario_from_dict(apply_overrides(data, ["planner.escape.window=0.01"])))
-    assert short.summary()["escape_failures"] >= 5
+    assert short.events
 
 
 def _escape_speeds(r) -> tuple[float, float]:
@@ -365,6 +366,10 @@ def test_escape_settings_are_validated():
         scenario_from_dict(apply_overrides(data, ["planner.escape.betta=0.9"]))
     with pytest.raises(ValueError, match=r"planner\.escape\.c: Input should be greater than 1"):
         scenario_from_dict(apply_overrides(data, ["planner.escape.c=0.5"]))
+    with pytest.raises(ValueError, match=r"start_turns\[1\]: Input should be less than or equal"):
+        scenario_from_dict(apply_overrides(data, ["planner.escape.start_turns=[0, 200]"]))
+    with pytest.raises(ValueError, match=r"planner\.escape\.follow: Input should be 'slot' or"):
+        scenario_from_dict(apply_overrides(data, ["planner.escape.follow=leader"]))
 
 
 def _stall_reference(history: list[np.ndarray], size: int) -> np.ndarray:

@@ -229,8 +229,9 @@ class ControllerSpec(Section):
     mode: Literal["componentwise", "direction"] = "componentwise"
 
 
-#: Turns (degrees) from ``F_rep`` an escape may start at (``planner.escape.start_turns``).
+#: An angle in degrees, 0 to 180.
 Degrees = Annotated[float, Field(ge=0, le=180)]
+#: Turns from ``F_rep`` an escape may start at (``planner.escape.start_turns``).
 StartTurns = Annotated[list[Degrees], Field(min_length=1, max_length=8)]
 
 

@@ -253,8 +253,10 @@ def test_ctrl_c_stops_a_batch_fast_and_keeps_the_finished_rows(tmp_path):
     out = tmp_path / "bench"
     args = ["bench", "traps", "--planners", "dsa-aapf", "--n", "200", "--jobs", "2"]
     began = time.monotonic()
+    # 20 s: time for a few runs to finish even when the other test worker and other jobs
+    # share the two cores (8 s left none finished once, on a loaded machine)
     code, err, took = interrupt_command(
-        [*args, "--out", str(out)], lambda: time.monotonic() - began > 8.0
+        [*args, "--out", str(out)], lambda: time.monotonic() - began > 20.0
     )
     assert took < 3.0
     assert code == 130, err

@@ -7,7 +7,8 @@ stall window (``window``, or one derived from the run's time step and speed limi
 ``theta_c > pi / c``); with ``detection: lookahead`` the leader is also taken as trapped when
 its own field, followed ahead of it, stalls. It then **flies** out: its velocity is the
 controller (eq. 19) applied to the escape force ``F_e`` of constant magnitude
-``||F_rep(t_s)||``, while the other UAVs fly on. With ``follow: trail`` a follower whose straight
+``||F_rep(t_s)||`` (for a look-ahead start, the attraction where the UAV is), while the other
+UAVs fly on. With ``follow: trail`` a follower whose straight
 way to its slot ``X_1 - D_i`` (eq. 2) is blocked aims at the newest point of the leader's
 trail it can see instead, with its links cut, so it follows the leader out of a trap rather
 than into the wall its slot lies behind.
@@ -358,8 +359,8 @@ class Escape:
             np.tile(goals, (k, 1)),
             phi0.ravel(),
         ).reshape(k, p)
-        best = np.argmin(length, axis=0)  # the first (sense of the rule, F_rep) on ties
-        best = np.where(np.isfinite(length.min(axis=0)), best, 0)
+        # the first (the rule's sense, F_rep itself) on ties, and where no arc gets out
+        best = np.argmin(length, axis=0)
         cols = np.arange(p)
         flip = (best % 2 == 1)[:, None]
         return np.where(flip, -b, b), phi0[best, cols]

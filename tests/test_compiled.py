@@ -27,7 +27,8 @@ STILL = [name for name in SHIPPED if name != "example-moving"]
 
 
 def assert_same_run(scenario):
-    """The compiled run equals the numpy run: stop, counts, and every recorded array."""
+    """The compiled run equals the numpy run: stop, counts, and every recorded array; returns
+    both."""
     fast = compiled.simulate_compiled(scenario)
     spec = simulate_numpy(scenario)
     assert (fast.status, fast.message, fast.steps) == (spec.status, spec.message, spec.steps)
@@ -38,7 +39,7 @@ def assert_same_run(scenario):
     for name in ("X", "u", "force", "goals", "path_length"):
         np.testing.assert_allclose(getattr(fast, name), getattr(spec, name), rtol=0, atol=1e-9)
     assert fast.min_obstacle_clearance == pytest.approx(spec.min_obstacle_clearance, abs=1e-9)
-    return fast
+    return fast, spec
 
 
 #: Runs in which a UAV chatters in a trap (no escape): there the flow is chaotic, and the
@@ -137,16 +138,20 @@ def test_auto_picks_the_compiled_engine_only_where_it_can():
         simulate(load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.engine=numpy"])).engine
         == "numpy"
     )
+    moving = load_scenario(
+        SCENARIOS / "example-moving.yaml", ["sim.t_max=0.01", "planner.separation=null"]
+    )
+    assert "moves" in compiled.unsupported(moving)
+    assert simulate(moving).engine == "numpy"
     trap = load_scenario(SCENARIOS / "example-3d-trap.yaml", ["sim.t_max=0.01"])
-    assert "dsa-aapf" in compiled.unsupported(trap)
-    assert simulate(trap).engine == "numpy"
+    assert simulate(trap).engine == "compiled"
 
 
 @pytest.mark.parametrize(
     ("name", "sets", "reason"),
     [
-        ("example-3d-trap.yaml", [], "planner dsa-aapf is not compiled"),
-        ("example-open.yaml", ["planner.name=aapf"], "planner.separation is not compiled"),
+        ("example-open.yaml", [], "planner.separation is not compiled"),
+        ("paper-4.1-group1.yaml", ["planner.name=orca", "uavs.v_max=5"], "orca is not compiled"),
         ("example-moving.yaml", ["planner.name=aapf", "planner.separation=null"], "moves"),
     ],
 )
@@ -287,7 +292,7 @@ def test_a_batch_paused_often_or_on_one_thread_is_the_same(monkeypatch):
 def test_simulate_batch_mixes_engines_in_input_order():
     from swarmfield.simulate import simulate_batch
 
-    names = ["paper-4.1-group1", "paper-4.3-left-open", "example-open"]
+    names = ["paper-4.1-group1", "example-moving", "example-open"]
     scenarios = [load_scenario(SCENARIOS / f"{n}.yaml", ["sim.t_max=0.05"]) for n in names]
     assert [compiled.chosen(sc) for sc in scenarios] == [True, False, False]
     told: list[int] = []
@@ -301,8 +306,8 @@ def test_simulate_batch_mixes_engines_in_input_order():
 
 
 def test_a_batch_refuses_what_the_engine_does_not_compile():
-    sc = load_scenario(SCENARIOS / "paper-4.3-left-open.yaml")
-    with pytest.raises(ScenarioError, match="dsa-aapf is not compiled"):
+    sc = load_scenario(SCENARIOS / "example-open.yaml")
+    with pytest.raises(ScenarioError, match="separation is not compiled"):
         compiled.simulate_batch([sc])
 
 
@@ -317,3 +322,4 @@ def test_ctrl_c_stops_a_batch_at_its_next_pause(monkeypatch):
 
     with pytest.raises(KeyboardInterrupt):
         compiled.simulate_batch(scenarios, progress=interrupt)
+

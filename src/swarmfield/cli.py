@@ -302,7 +302,7 @@ def run(
     from swarmfield import compiled  # imports numba, which only a run needs
 
     if not quiet and compiled.chosen(sc) and not compiled.cached():
-        console.print("compiling the engine (once after an install; about half a minute)")
+        console.print("compiling the engine (once after an install or upgrade; a few minutes)")
     with _progress(f"{sc.name} (simulated s)", quiet, runs=False) as bar:
         task = bar.add_task("sim", total=sc.sim.t_max)
         result = simulate(sc, progress=lambda t: bar.update(task, completed=t))

@@ -1,19 +1,21 @@
-"""The compiled engine: the loop of :mod:`swarmfield.simulate` and the fields of
-:mod:`swarmfield.fields` as one numba-compiled whole run.
+"""The compiled engine: the loop of :mod:`swarmfield.simulate`, the fields of
+:mod:`swarmfield.fields` and the escape of :mod:`swarmfield.escape` as one numba-compiled
+whole run.
 
-The numpy code is the specification; this module computes the same steps in the same order
-(goal and consensus attraction, eq. 13; goal-scaled repulsion, eqs. 14-16, or the classical
-one, eq. 9; adaptive gain, eq. 18; smoothing, eq. 17; the Table 1 controllers, eq. 19; vehicle
-limits; the clearance guard, the exact segment test and the stopping rules), so a run gives
-the numpy trajectory to rounding (the tests hold every supported shipped scenario to 1e-9).
-Compiled code pays no per-call overhead, which is where a five-UAV step's time goes in numpy.
+The numpy code is the specification; this engine computes the same steps in the same order
+(:mod:`swarmfield.compiled_shapes`, the obstacles; :mod:`swarmfield.compiled_fields`, the
+fields, potentials and controllers; :mod:`swarmfield.compiled_escape`, the annealing escape
+with numpy's own random stream; this module, the loop with its vehicle limits, guard, exact
+segment test and stopping rules), so a run gives the numpy trajectory to rounding (the tests
+hold every shipped scenario it covers and seeded trap worlds to 1e-9). Compiled code pays no
+per-call overhead, which is where a five-UAV step's time goes in numpy.
 
-What it covers is :func:`unsupported`'s complement: the planners ``apf`` and ``aapf`` among
-still circles, spheres and boxes. Escapes (``sa-apf``, ``dsa-aapf``), UAV-UAV separation,
-polygons and moving obstacles run in numpy; ``sim.engine: auto`` picks this engine whenever it
-can. Compiled functions are cached on disk (numba ``cache=True``), so only the first process
-after an install pays the compilation (``benchmarks/scale.py`` measures both). From
-:data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads;
+What it covers is :func:`unsupported`'s complement: every field planner (``apf``, ``aapf``,
+``sa-apf``, ``dsa-aapf``, every escape option) among still circles, spheres, boxes and
+polygons. UAV-UAV separation and moving obstacles run in numpy; ``sim.engine: auto`` picks this
+engine whenever it can. Compiled functions are cached on disk (numba ``cache=True``), so only
+the first process after an install pays the compilation (``benchmarks/scale.py`` measures
+both). From :data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads;
 :func:`simulate_batch` runs many scenarios side by side on the threads (the kernel releases the
 GIL). See ``docs/engines.md``.
 """
@@ -31,9 +33,21 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from swarmfield import compiled_escape as esc
+from swarmfield.compiled_fields import control_row, field, limit, targets
+from swarmfield.compiled_shapes import (
+    clearance as point_clearance,
+)
+from swarmfield.compiled_shapes import (
+    crossed as segment_crossed,
+)
+from swarmfield.compiled_shapes import (
+    jit,
+    n_obstacles,
+    norm,
+    obstacle_arrays,
+)
 from swarmfield.errors import ScenarioError, missing_extra
-from swarmfield.fields._pairs import RHO_FLOOR
-from swarmfield.fields.aapf import GAIN_DELTA, RHO_G_FLOOR
 from swarmfield.result import Result
 from swarmfield.simulate import (
     GUARD_ITERATIONS,
@@ -51,8 +65,9 @@ try:
 except ImportError:  # pragma: no cover - exercised where the extra is absent
     numba = None
 
-#: Planners the compiled engine steps, with their code in the kernel.
-PLANNER_CODES = {"apf": 0, "aapf": 1}
+#: Planners the compiled engine steps, with their field's code in the kernel (the escape
+#: planners add :mod:`swarmfield.compiled_escape`).
+PLANNER_CODES = {"apf": 0, "aapf": 1, "sa-apf": 0, "dsa-aapf": 1}
 DIRECTION_CODES = {"sign": 0, "sat": 1, "smooth": 2}
 SHAPING_CODES = {"linear": 0, "finite-time": 1, "fixed-time": 2}
 #: From this many UAVs on, a step's field is computed on all threads. Measured on 2 cores
@@ -62,6 +77,8 @@ PARALLEL_FROM = 256
 CHUNKS_PER_THREAD = 4
 #: Stop codes of the kernel; 0 while running.
 RUNNING, HIT_OBSTACLE, HIT_UAV, GOAL, TIMEOUT, BAD_VELOCITY, BLEW_UP = range(7)
+#: Escape events a run has room for at first (it pauses to make more when it needs them).
+FIRST_EVENT_ROWS = 64
 
 
 def unsupported(scenario: Scenario) -> str | None:
@@ -74,8 +91,6 @@ def unsupported(scenario: Scenario) -> str | None:
     if scenario.planner.separation is not None:
         return "planner.separation is not compiled"
     for k, o in enumerate(scenario.obstacles):
-        if o.polygon is not None:
-            return f"obstacles[{k}] is a polygon (not compiled)"
         if o.motion is not None:
             return f"obstacles[{k}] moves (not compiled)"
     return None
@@ -109,372 +124,23 @@ def check(scenario: Scenario) -> None:
         raise ScenarioError(f"sim.engine: compiled cannot run this scenario: {reason}")
 
 
-def _jit(fn: Callable) -> Callable:
-    return fn if numba is None else numba.njit(cache=True, fastmath=False, nogil=True)(fn)
-
-
-@_jit
-def _norm(v):
-    s = 0.0
-    for a in range(v.shape[0]):
-        s += v[a] * v[a]
-    return np.sqrt(s)
-
-
-# The helpers below are kept small, so the compiler inlines them: a call it does not inline
-# costs about 100 ns here with array arguments, twenty times the distance it computes.
-
-
-@_jit
-def _centre_gap(P, i, cc, j):
-    """Distance from ``P[i]`` to the centre of circle ``j``."""
-    s = 0.0
-    for a in range(P.shape[1]):
-        g = P[i, a] - cc[j, a]
-        s += g * g
-    return np.sqrt(s)
-
-
-@_jit
-def _circle_rho(P, i, cc, cr, j):
-    """Signed distance of point ``P[i]`` to circle ``j`` (as :meth:`Circles.signed_distance`)."""
-    return _centre_gap(P, i, cc, j) - cr[j]
-
-
-@_jit
-def _box_rho(P, i, bc, bh, j):
-    """Signed distance of ``P[i]`` to box ``j`` (as :meth:`Boxes.signed_distance`)."""
-    out = 0.0
-    most = -np.inf
-    for a in range(P.shape[1]):
-        q = abs(P[i, a] - bc[j, a]) - bh[j, a]
-        if q > 0.0:
-            out += q * q
-        most = max(most, q)
-    return np.sqrt(out) + min(most, 0.0)
-
-
-@_jit
-def _circle_normal(P, i, cc, j, normal):
-    """``grad rho`` of circle ``j`` at ``P[i]`` into ``normal`` (as :meth:`Circles.normal`)."""
-    gap = _centre_gap(P, i, cc, j)
-    for a in range(P.shape[1]):
-        normal[a] = (P[i, a] - cc[j, a]) / gap if gap > 0 else 0.0
-
-
-@_jit
-def _box_normal(P, i, bc, bh, j, normal):
-    """``grad rho`` of box ``j`` at ``P[i]`` into ``normal`` (as :meth:`Boxes.normal`)."""
-    d = P.shape[1]
-    s = 0.0
-    axis, most = 0, -np.inf
-    for a in range(d):
-        q = abs(P[i, a] - bc[j, a]) - bh[j, a]
-        if q > most:
-            axis, most = a, q
-        if q > 0.0:
-            s += q * q
-    out_norm = np.sqrt(s)
-    for a in range(d):
-        q = abs(P[i, a] - bc[j, a]) - bh[j, a]
-        side = np.sign(P[i, a] - bc[j, a])
-        if out_norm > 0:
-            normal[a] = side * (max(q, 0.0) / out_norm)
-        else:
-            normal[a] = side if a == axis else 0.0
-
-
-@_jit
-def _cell(P, i, origin, h, c):
-    """The grid cell of ``P[i]`` into ``c`` (three coordinates, unclamped; the third stays 0
-    in 2D)."""
-    for a in range(P.shape[1]):
-        c[a] = np.int64(np.floor((P[i, a] - origin[a]) / h))
-
-
-@_jit
-def _gather(dims, start, items, c, ring, buf):
-    """Obstacles of the grid cells at Chebyshev distance ``ring`` from cell ``c`` (``ring``
-    0: the cell itself; -1: the 3^d cells around it), into ``buf``; how many."""
-    reach = 1 if ring < 0 else ring
-    count = 0
-    for x in range(max(c[0] - reach, 0), min(c[0] + reach, dims[0] - 1) + 1):
-        for y in range(max(c[1] - reach, 0), min(c[1] + reach, dims[1] - 1) + 1):
-            for z in range(max(c[2] - reach, 0), min(c[2] + reach, dims[2] - 1) + 1):
-                if ring >= 0 and max(abs(x - c[0]), abs(y - c[1]), abs(z - c[2])) != ring:
-                    continue
-                cell = (x * dims[1] + y) * dims[2] + z
-                for e in range(start[cell], start[cell + 1]):
-                    buf[count] = items[e]
-                    count += 1
-    return count
-
-
-@_jit
-def _sort_small(buf, count):
-    """Insertion sort of ``buf[:count]`` in place (a few candidates; no allocation)."""
-    for e in range(1, count):
-        v = buf[e]
-        f = e - 1
-        while f >= 0 and buf[f] > v:
-            buf[f + 1] = buf[f]
-            f -= 1
-        buf[f + 1] = v
-
-
-@_jit
-def _clearance(P, i, obs, c, buf):
-    """Smallest signed distance of point ``P[i]`` to any obstacle: every obstacle without the
-    grid (or from outside it); else ring by ring of cells around it until no farther ring can
-    hold a nearer one (cells of ring ``r + 1`` and beyond are ``r`` cell widths away)."""
-    cc, cr, bc, bh = obs[0], obs[1], obs[2], obs[3]
-    origin, dims, start, items, grid_on = obs[6], obs[7], obs[8], obs[9], obs[10]
-    h, r_max, on = grid_on[0], grid_on[1], grid_on[2]
-    mc = cc.shape[0]
-    best = np.inf
-    c[:] = 0
-    _cell(P, i, origin, h, c)
-    outside = False
-    for a in range(3):
-        outside = outside or c[a] < 0 or c[a] >= dims[a]
-    if on == 0.0 or outside:
-        for j in range(mc):
-            best = min(best, _circle_rho(P, i, cc, cr, j))
-        for j in range(bc.shape[0]):
-            best = min(best, _box_rho(P, i, bc, bh, j))
-        return best
-    ring = 0
-    while True:
-        for e in range(_gather(dims, start, items, c, ring, buf)):
-            j = buf[e]
-            rho = _circle_rho(P, i, cc, cr, j) if j < mc else _box_rho(P, i, bc, bh, j - mc)
-            best = min(best, rho)
-        covered = True
-        for a in range(3):
-            covered = covered and c[a] - ring <= 0 and c[a] + ring >= dims[a] - 1
-        if ring * h - r_max >= best or covered:
-            return best
-        ring += 1
-
-
-@_jit
-def _crossed(p, q, obs):
-    """Whether segment ``p -> q`` meets a circle or a box (closed sets), exactly."""
-    cc, cr, lows, highs = obs[0], obs[1], obs[4], obs[5]
-    d = p.shape[0]
-    v = q - p
-    vv = 0.0
-    for a in range(d):
-        vv += v[a] * v[a]
-    for j in range(cc.shape[0]):
-        wv = 0.0
-        for a in range(d):
-            wv += (cc[j, a] - p[a]) * v[a]
-        along = wv / vv if vv > 0 else 0.0
-        along = min(max(along, 0.0), 1.0)
-        g = 0.0
-        for a in range(d):
-            e = cc[j, a] - p[a] - along * v[a]
-            g += e * e
-        if g <= cr[j] ** 2:
-            return True
-    for j in range(lows.shape[0]):
-        enter, leave = -np.inf, np.inf
-        for a in range(d):
-            lo = lows[j, a] - p[a]
-            hi = highs[j, a] - p[a]
-            if v[a] == 0.0:
-                if lo <= 0 and hi >= 0:
-                    t_in, t_out = -np.inf, np.inf
-                else:
-                    t_in, t_out = np.inf, -np.inf
-            else:
-                t1, t2 = lo / v[a], hi / v[a]
-                t_in, t_out = min(t1, t2), max(t1, t2)
-            enter = max(enter, t_in)
-            leave = min(leave, t_out)
-        if enter <= leave and leave >= 0.0 and enter <= 1.0:
-            return True
-    return False
-
-
-@_jit
-def _shape_s(z, code):
-    if code == 0:
-        return np.sign(z)
-    if code == 1:
-        return min(max(10.0 * z, -1.0), 1.0)
-    return z / (abs(z) + 0.1)
-
-
-@_jit
-def _shape_phi(a, code):
-    if code == 0:
-        return a
-    if code == 1:
-        return 2.0 * np.sqrt(a)
-    r = np.sqrt(a)
-    return 2.0 * r + 2.0 * a * r
-
-
-@_jit
-def _limit(v, cap):
-    """Shorten ``v`` in place to at most ``cap`` in norm (as :func:`vehicle.limit_norm`)."""
-    norm = _norm(v)
-    if norm > cap:
-        scale = min(1.0, cap / norm)
-        for a in range(v.shape[0]):
-            v[a] = v[a] * scale
-
-
-@_jit
-def _field_rows(lo, hi, X, Y, goals, lap_ptr, lap_idx, lap_val, obs, buf, fp, ip, h, tau,
-                clearance, in_zone, force):  # fmt: skip
-    """:func:`_field` for the UAVs ``lo..hi-1``, with scratch arrays of their own."""
-    d = X.shape[1]
-    planner, gain_goal_only = ip[0], ip[1]
-    k0, k_rep, rho0, b, rho_g_thr = fp[0], fp[1], fp[2], fp[3], fp[4]
-    normal = np.zeros(d)
-    rep = np.zeros(d)
-    rel = np.zeros(d)
-    cell = np.zeros(3, dtype=np.int64)
-    cc, cr, bc, bh = obs[0], obs[1], obs[2], obs[3]
-    origin, dims, start, items = obs[6], obs[7], obs[8], obs[9]
-    h_cell, on = obs[10][0], obs[10][2]
-    mc = cc.shape[0]
-    m = mc + bc.shape[0]
-    for i in range(lo, hi):
-        for a in range(d):
-            rel[a] = X[i, a] - goals[i, a]
-        rho_g = _norm(rel)
-        safe = max(rho_g, RHO_G_FLOOR)
-        for a in range(d):
-            rep[a] = 0.0
-        best = np.inf
-        if on == 0.0:
-            count = m
-            for j in range(m):
-                buf[j] = j
-        else:
-            cell[:] = 0
-            _cell(X, i, origin, h_cell, cell)
-            count = _gather(dims, start, items, cell, -1, buf)
-            _sort_small(buf, count)  # the order of the numpy sums
-        for e in range(count):
-            j = buf[e]
-            rho = _circle_rho(X, i, cc, cr, j) if j < mc else _box_rho(X, i, bc, bh, j - mc)
-            best = min(best, rho)
-            if rho < rho0:
-                if j < mc:
-                    _circle_normal(X, i, cc, j, normal)
-                else:
-                    _box_normal(X, i, bc, bh, j - mc, normal)
-                r = max(rho, RHO_FLOOR)
-                gap = 1.0 / r - 1.0 / rho0
-                if planner == 0:
-                    for a in range(d):
-                        rep[a] += (k_rep * gap / r**2) * normal[a]
-                else:
-                    away = k_rep * gap / r**2 * safe**b
-                    toward = -0.5 * b * k_rep * gap**2 * safe ** (b - 1.0)
-                    for a in range(d):
-                        rep[a] += away * normal[a] + toward * (rel[a] / safe)
-        if best >= rho0:  # no obstacle within rho0: the nearest is farther
-            best = _clearance(X, i, obs, cell, buf)
-        clearance[i] = best
-        in_zone[i] = best < rho0
-        if planner == 0:
-            k = k0
-            c = k0
-        else:
-            if in_zone[i]:
-                k = k0
-            elif rho_g < rho_g_thr:
-                k = h[i] * k0
-            else:
-                k = tau[i] * k0 / (rho_g + GAIN_DELTA)
-            c = k0 if gain_goal_only else k
-        for a in range(d):
-            consensus = 0.0
-            if planner == 1:
-                for e in range(lap_ptr[i], lap_ptr[i + 1]):
-                    consensus += lap_val[e] * Y[lap_idx[e], a]
-            force[i, a] = (-k * rel[a] - c * consensus) + rep[a]
-
-
-@_jit
-def _field(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, bufs, fp, ip, h, tau,
-           goals, clearance, in_zone, force):  # fmt: skip
-    """The resultant (eq. 10) at ``X`` into ``force``, with targets, clearances and zones;
-    from ``ip[10]`` UAVs on, in ``bufs.shape[0]`` chunks of UAVs over the threads (each UAV's
-    row is computed alone, so the threads change nothing in the result)."""
-    n, d = X.shape
-    for i in range(n):
-        for a in range(d):
-            goals[i, a] = X[0, a] - offsets[i, a] if i > 0 else goal[a]
-    Y = X + offsets
-    if n >= ip[10]:
-        _field_chunks(X, Y, goals, lap_ptr, lap_idx, lap_val, obs, bufs, fp, ip, h, tau,
-                      clearance, in_zone, force)  # fmt: skip
-    else:
-        _field_rows(0, n, X, Y, goals, lap_ptr, lap_idx, lap_val, obs, bufs[0], fp, ip, h, tau,
-                    clearance, in_zone, force)  # fmt: skip
-
-
-def _parallel(fn: Callable) -> Callable:
-    return fn if numba is None else numba.njit(cache=True, parallel=True)(fn)
-
-
-_prange = range if numba is None else numba.prange
-
-
-@_parallel
-def _field_chunks(X, Y, goals, lap_ptr, lap_idx, lap_val, obs, bufs, fp, ip, h, tau,
-                  clearance, in_zone, force):  # fmt: skip
-    """:func:`_field_rows` over ``bufs.shape[0]`` chunks of UAVs, in parallel."""
-    n = X.shape[0]
-    chunks = bufs.shape[0]
-    for ch in _prange(chunks):
-        _field_rows(ch * n // chunks, (ch + 1) * n // chunks, X, Y, goals, lap_ptr, lap_idx,
-                    lap_val, obs, bufs[ch], fp, ip, h, tau, clearance, in_zone, force)  # fmt: skip
-
-
-@_jit
-def _control(force, gamma, ip, u):
-    """Eq. 19 with a Table 1 controller, into ``u``."""
-    n, d = force.shape
-    s_code, phi_code, direction = ip[2], ip[3], ip[4]
-    for i in range(n):
-        if direction == 0:
-            for a in range(d):
-                z = force[i, a]
-                u[i, a] = gamma[i] * _shape_s(z, s_code) * _shape_phi(abs(z), phi_code)
-        else:
-            norm = _norm(force[i])
-            scale = 0.0
-            if norm > 0:
-                scale = _shape_s(norm, s_code) * _shape_phi(norm, phi_code) / norm
-            for a in range(d):
-                u[i, a] = gamma[i] * scale * force[i, a]
-
-
-@_jit
+@jit
 def _floor(clear, level):
     """The guard's floor for a UAV at clearance ``clear`` (:func:`simulate.guard_steps`)."""
     return min(level, max(clear, 0.0)) - GUARD_SLACK
 
 
-@_jit
+@jit
 def _guard(x, dx, clear, level, obs, cell, buf):
     """One UAV's step shortened as :func:`swarmfield.simulate.guard_steps` does."""
-    length = _norm(dx)
+    length = norm(dx)
     floor = _floor(clear, level)
     if length <= clear - floor:
         return
     travelled = 0.0
     for _ in range(GUARD_ITERATIONS):
         here = (x + travelled * (dx / length)).reshape(1, x.shape[0])
-        room = _clearance(here, 0, obs, cell, buf) - floor
+        room = point_clearance(here, 0, obs, cell, buf) - floor
         moving = room > 1e-12 * (1.0 + length)
         travelled = min(travelled + max(room, 0.0), length)
         if not (moving and travelled < length):
@@ -484,7 +150,7 @@ def _guard(x, dx, clear, level, obs, cell, buf):
         dx[a] = dx[a] * scale
 
 
-@_jit
+@jit
 def _overlaps(X, radii, reach, before, X_before):
     """New body overlaps at ``X`` (pairs not overlapping at ``X_before``) and the first pair
     overlapping now, as in :class:`swarmfield.collisions.BodyContacts`."""
@@ -499,25 +165,31 @@ def _overlaps(X, radii, reach, before, X_before):
             if X[j0, 0] - X[i0, 0] > reach:
                 break
             i, j = min(i0, j0), max(i0, j0)
-            gap = _norm(X[i] - X[j]) - radii[i] - radii[j]
+            gap = norm(X[i] - X[j]) - radii[i] - radii[j]
             if gap < 0:
                 if first_i < 0 or (i, j) < (first_i, first_j):
                     first_i, first_j = i, j
-                was = before and _norm(X_before[i] - X_before[j]) - radii[i] - radii[j] < 0
+                was = before and norm(X_before[i] - X_before[j]) - radii[i] - radii[j] < 0
                 if not was:
                     new += 1
     return new, first_i, first_j
 
 
-@_jit
-def _run(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, fp, ip,
-         gamma, h, tau, radii, v_max, a_max, lo, hi, path, V, smoothed, inside_before, crossed,
-         X_before, counters, reals, rec_k, rec_X, rec_u, rec_force, rec_goals, rec_zone,
-         k_stop):  # fmt: skip
+@jit
+def _control(force, gamma, ip, u):
+    """Eq. 19 with a Table 1 controller, into ``u``."""
+    for i in range(force.shape[0]):
+        control_row(force[i], gamma[i], ip, u[i])
+
+
+@jit
+def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
+         V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
+         rec_force, rec_goals, rec_zone, es, efp, eip, starts, k_stop):  # fmt: skip
     """Steps from ``counters[0]`` until a stop or step ``k_stop``; state arrays change in
     place. ``counters``: step, frames kept, obstacle entries, body entries, stop code, two
-    details, whether smoothing and bodies have a past; ``reals``: smallest clearance, the
-    deviation at the stop."""
+    details, whether smoothing and bodies have a past, and 1 when the run paused for room
+    for more escape events; ``reals``: smallest clearance, the deviation at the stop."""
     n, d = X.shape
     dt, tol, alpha, max_step, min_clear = fp[5], fp[6], fp[7], fp[8], fp[9]
     max_steps, record_every, stop_on_hit, limit_v, limit_a = ip[5], ip[6], ip[7], ip[8], ip[9]
@@ -525,32 +197,51 @@ def _run(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, fp, ip,
     goals = np.empty((n, d))
     clearance = np.empty(n)
     in_zone = np.empty(n, dtype=np.bool_)
+    att = np.empty((n, d))
+    rep = np.empty((n, d))
     resultant = np.empty((n, d))
     u = np.empty((n, d))
-    n_obst = obs[1].shape[0] + obs[2].shape[0]
+    n_obst = n_obstacles(obs)
     bufs = np.empty((ip[11], max(n_obst, 1)), dtype=np.int64)
     buf = bufs[0]
     cell = np.zeros(3, dtype=np.int64)
     level = min_clear + radii
+    keep = np.ones(lap[1].shape[0], dtype=np.bool_)
+    escape = eip[esc.ON] == 1
+    field_args = (offsets, lap, obs, fp, ip, h, tau)
+    restart = es[esc.FLAGS][:, esc.RESTART]
     while counters[0] < k_stop:
         k = counters[0]
-        _field(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, bufs, fp, ip, h, tau, goals,
-               clearance, in_zone, resultant)  # fmt: skip
-        if ip[0] == 1:  # eq. 17
+        if escape and es[esc.COUNTS][esc.N_EVENTS] + n > es[esc.EV_INT].shape[0]:
+            counters[9] = 1
+            return
+        targets(X, goal, offsets, es[esc.FLAGS][:, esc.FOLLOWING], es[esc.VECTORS][esc.TRAIL_POINT],
+                goals)  # fmt: skip
+        cut = escape and esc.suspended(X, es, eip, lap, obs, keep, cell, buf)
+        field(X, offsets, lap, keep, cut, obs, bufs, fp, ip, h, tau, goals, clearance, in_zone,
+              att, rep, resultant)  # fmt: skip
+        if ip[0] == 1:  # eq. 17, restarted for a UAV whose escape has ended
             if counters[7] == 0:
                 smoothed[:] = resultant
                 counters[7] = 1
             else:
                 smoothed[:] = alpha * smoothed + (1.0 - alpha) * resultant
+                for i in range(n):
+                    if restart[i]:
+                        smoothed[i] = resultant[i]
+                        restart[i] = 0
         else:
             smoothed[:] = resultant
         _control(smoothed, gamma, ip, u)
+        if escape:
+            esc.update(k, X, goal, goals, in_zone, att, rep, u, es, efp, eip, starts,
+                       field_args, gamma, cell, buf)  # fmt: skip
         for i in range(n):
             if limit_v:
-                _limit(u[i], v_max[i])
+                limit(u[i], v_max[i])
             if limit_a:
                 change = u[i] - V[i]
-                _limit(change, a_max[i] * dt)
+                limit(change, a_max[i] * dt)
                 V[i] = V[i] + change
                 u[i] = V[i]
         new, pi, pj = 0, -1, -1
@@ -609,10 +300,10 @@ def _run(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, fp, ip,
         big = 0.0
         for i in range(n):
             if max_step > 0:
-                _limit(dX[i], max_step)
+                limit(dX[i], max_step)
             # Most steps are shorter than the room they have: tested here, the guard's call
             # (not inlined, so costly) is made only for the others.
-            if min_clear >= 0 and _norm(dX[i]) > clearance[i] - _floor(clearance[i], level[i]):
+            if min_clear >= 0 and norm(dX[i]) > clearance[i] - _floor(clearance[i], level[i]):
                 _guard(X[i], dX[i], clearance[i], level[i], obs, cell, buf)
             for a in range(d):
                 big = max(big, abs(dX[i, a]))
@@ -626,8 +317,8 @@ def _run(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, fp, ip,
                     step2 += dX[i, a] * dX[i, a]
                 if step2 >= clearance[i] * clearance[i] and clearance[i] > 0:
                     end = X[i] + dX[i]
-                    if _crossed(X[i], end, obs) and (
-                        _clearance(end.reshape(1, d), 0, obs, cell, buf) > 0
+                    if segment_crossed(X[i], end, obs) and (
+                        point_clearance(end.reshape(1, d), 0, obs, cell, buf) > 0
                     ):
                         crossed[i] = True
                         counters[2] += 1
@@ -643,65 +334,10 @@ def _run(X, goal, offsets, lap_ptr, lap_idx, lap_val, obs, fp, ip,
             counters[4] = BLEW_UP
             return
         for i in range(n):
-            path[i] += _norm(dX[i])
+            path[i] += norm(dX[i])
 
 
-def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, ...]:
-    """The still circles and boxes of ``scenario`` as the kernel's tuple: circle centres and
-    radii, box centres, half sizes, lows and highs, then the grid (:func:`grid`)."""
-    from swarmfield import geometry
-
-    d, rho0 = scenario.dim, scenario.planner.rho0
-    world = scenario.world
-    circles = [s for s in world.shapes if isinstance(s, geometry.Circles)]
-    boxes = [s for s in world.shapes if isinstance(s, geometry.Boxes)]
-    cc = np.vstack([s.centers for s in circles]) if circles else np.zeros((0, d))
-    cr = np.concatenate([s.radii for s in circles]) if circles else np.zeros(0)
-    lows = np.vstack([s.lows for s in boxes]) if boxes else np.zeros((0, d))
-    highs = np.vstack([s.highs for s in boxes]) if boxes else np.zeros((0, d))
-    bc, bh = (lows + highs) / 2, (highs - lows) / 2
-    centres = np.vstack([cc, bc])
-    radii = np.concatenate([cr, np.sqrt(np.add.reduce(bh * bh, axis=-1))])
-    m = centres.shape[0]
-    culled = m >= 2 and scenario.n * m > geometry.DENSE_PAIRS
-    return (cc, cr, bc, bh, lows, highs, *grid(centres, radii, rho0, culled))
-
-
-#: Most grid cells per obstacle; a sparser grid has wider cells.
-CELLS_PER_OBSTACLE = 4
-
-
-def grid(
-    centres: np.ndarray, radii: np.ndarray, rho0: float, culled: bool
-) -> tuple[np.ndarray, ...]:
-    """A uniform grid of the obstacles' bounding spheres (centre binned): origin, cells per
-    axis (three, the last 1 in 2D), CSR cell starts and obstacle indices (ascending in each
-    cell), and ``[cell size, largest radius, in use]``. Cells are at least
-    ``rho0`` plus the largest radius wide, so the 3^d cells around a UAV hold every obstacle
-    within ``rho0`` of it; at most :data:`CELLS_PER_OBSTACLE` cells per obstacle."""
-    m, d = centres.shape
-    origin = np.zeros(3)
-    dims = np.ones(3, dtype=np.int64)
-    if not culled:
-        empty = np.zeros(1, dtype=np.int64)
-        return origin, dims, empty, empty, np.array([1.0, 0.0, 0.0])
-    r_max = float(radii.max())
-    h = rho0 + r_max
-    origin[:d] = centres.min(axis=0)
-    span = centres.max(axis=0) - origin[:d]
-    while True:
-        dims[:d] = np.floor(span / h).astype(np.int64) + 1
-        if dims.prod() <= max(64, CELLS_PER_OBSTACLE * m):
-            break
-        h *= 2.0
-    cell = np.floor((centres - origin[:d]) / h).astype(np.int64)
-    cell = np.minimum(cell, dims[:d] - 1)
-    padded = np.zeros((m, 3), dtype=np.int64)
-    padded[:, :d] = cell
-    flat = (padded[:, 0] * dims[1] + padded[:, 1]) * dims[2] + padded[:, 2]
-    items = np.argsort(flat, kind="stable").astype(np.int64)
-    start = np.searchsorted(flat[items], np.arange(dims.prod() + 1)).astype(np.int64)
-    return origin, dims, start, items, np.array([h, r_max, 1.0])
+@dataclass
 
 
 @dataclass
@@ -723,8 +359,9 @@ class _Run:
         return int(self.counters[4]) == RUNNING
 
 
-#: Where the path lengths, the counters and the reals are in the kernel's argument tuple.
-PATH, COUNTERS, REALS = 17, 23, 24
+#: Where the path lengths, the counters, the reals and the escape state are in the kernel's
+#: argument tuple.
+PATH, COUNTERS, REALS, ESCAPE = 15, 21, 22, 29
 
 
 def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
@@ -739,7 +376,7 @@ def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
     lap = f.laplacian
     obs = obstacle_arrays(scenario)
     c = scenario.controller
-    aapf = p.name == "aapf"
+    aapf = PLANNER_CODES[p.name] == 1
     fp = np.array(
         [
             p.k_att0,
@@ -787,18 +424,23 @@ def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
     V, smoothed, X_before = np.zeros((n, d)), np.zeros((n, d)), np.zeros((n, d))
     inside_before = np.zeros(n, dtype=bool)
     crossed = np.zeros(n, dtype=bool)
-    counters = np.zeros(9, dtype=np.int64)
+    counters = np.zeros(10, dtype=np.int64)
     reals = np.array([np.inf, np.nan])
+    efp, eip, starts = esc.settings(scenario)
+    es = esc.state(scenario, np.random.default_rng(scenario.seed), bool(eip[esc.ON]),
+                   FIRST_EVENT_ROWS)  # fmt: skip
+    laplacian = (lap.indptr.astype(np.int64), lap.indices.astype(np.int64), lap.data.astype(float))
     args = (
-        X, f.goal, f.offsets, lap.indptr.astype(np.int64), lap.indices.astype(np.int64),
-        lap.data.astype(float), obs, fp, ip, scenario.gamma,
+        X, f.goal, f.offsets, laplacian, obs, fp, ip, scenario.gamma,
         scenario.per_uav("h") if aapf else np.zeros(n),
         scenario.per_uav("tau") if aapf else np.zeros(n), scenario.radius,
         np.zeros(n) if v_max is None else v_max, np.zeros(n) if a_max is None else a_max,
         lo, hi, path, V, smoothed, inside_before, crossed, X_before, counters, reals,
-        rec["k"], rec["X"], rec["u"], rec["force"], rec["goals"], rec["in_zone"],
+        rec["k"], rec["X"], rec["u"], rec["force"], rec["goals"], rec["in_zone"], es, efp, eip,
+        starts,
     )  # fmt: skip
     assert args[PATH] is path and args[COUNTERS] is counters and args[REALS] is reals
+    assert args[ESCAPE] is es
     return _Run(scenario, args, rec, max_steps)
 
 
@@ -833,10 +475,24 @@ def _result(run: _Run, wall: float) -> Result:
         collisions=int(counters[2]),
         uav_collisions=int(counters[3]),
         diverged_step=k if code in (BAD_VELOCITY, BLEW_UP) else None,
-        events=[],
+        events=esc.events(run.args[ESCAPE], scenario),
         wall_time_s=wall,
         engine="compiled",
     )
+
+
+def _advance(run: _Run, stop: int) -> None:
+    """Step ``run`` in the kernel to its stop or to step ``stop``, giving it more room for
+    escape events whenever it pauses for it (twice the rows each time)."""
+    while True:
+        _run(*run.args, stop)
+        if not run.counters[9]:
+            return
+        run.counters[9] = 0
+        es = list(run.args[ESCAPE])
+        for key in (esc.EV_INT, esc.EV_REAL):
+            es[key] = np.concatenate([es[key], np.zeros_like(es[key])])
+        run.args = (*run.args[:ESCAPE], tuple(es), *run.args[ESCAPE + 1 :])
 
 
 def _pauses(max_steps: int, progress: bool) -> list[int]:
@@ -864,7 +520,7 @@ def simulate_compiled(
     run = _prepare(scenario)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         for stop in _pauses(run.max_steps, progress is not None):
-            _run(*run.args, stop)
+            _advance(run, stop)
             if not run.running:
                 break
             if progress is not None:
@@ -906,7 +562,7 @@ def _alone(scenario: Scenario, stop_flag: threading.Event) -> Result | None:
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         while run.running and stop <= run.max_steps and not stop_flag.is_set():
             stop = min(stop + pause, run.max_steps + 1)
-            _run(*run.args, stop)
+            _advance(run, stop)
     return _result(run, time.perf_counter() - wall0)
 
 

@@ -366,8 +366,17 @@ class Escape:
         return np.where(flip, -b, b), phi0[best, cols]
 
     def _random_directions(self, count: int, d: int) -> np.ndarray:
-        direction = self.planner.rng.normal(size=(count, d))
-        return direction / np.linalg.norm(direction, axis=1, keepdims=True)
+        """Uniformly random unit vectors, from ``d - 1`` uniform numbers each (an angle in
+        2D; a height and an angle in 3D, uniform on the sphere by Archimedes' hat-box
+        theorem), so the compiled engine can draw the same ones."""
+        u = self.planner.rng.random((count, d - 1))
+        if d == 2:
+            angle = 2.0 * np.pi * u[:, 0]
+            return np.stack([np.cos(angle), np.sin(angle)], axis=1)
+        z = 2.0 * u[:, 0] - 1.0
+        angle = 2.0 * np.pi * u[:, 1]
+        r = np.sqrt(1.0 - z * z)
+        return np.stack([r * np.cos(angle), r * np.sin(angle), z], axis=1)
 
     # -- one annealing iteration for the UAVs idx ------------------------------------------
     def _candidates(self, X: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,527 @@
+"""Obstacle geometry for the compiled engine: :mod:`swarmfield.geometry`'s answers, one point
+at a time, numba-compiled.
+
+Every function repeats the arithmetic of its numpy counterpart (named in its docstring) in
+the same order, so both engines measure a pair to the bit. Obstacles travel as one tuple of
+arrays (:func:`obstacle_arrays`): circles or spheres, boxes, then polygons (2D, one row per
+edge), and a uniform grid of their bounding spheres for culling (:func:`grid`). Obstacle
+``j`` counts circles first, then boxes, then polygons.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from swarmfield import geometry
+from swarmfield.geometry import SEGMENT_LEAST_ADVANCE, Boxes, Circles, Polygon
+
+if TYPE_CHECKING:
+    from swarmfield.scenario import Scenario
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - exercised where the extra is absent
+    numba = None
+
+#: The modules whose code or constants the compiled kernels hold.
+KERNEL_SOURCES = (
+    "compiled.py", "compiled_shapes.py", "compiled_fields.py", "compiled_escape.py",
+    "simulate.py", "escape.py", "geometry.py", "fields/_pairs.py", "fields/aapf.py",
+)  # fmt: skip
+
+
+def cache_dir() -> Path:
+    """Where the kernels' machine code is cached: a folder named by a hash of
+    :data:`KERNEL_SOURCES`, under ``NUMBA_CACHE_DIR`` when it is set, else under the user's
+    cache folder. numba checks a cached function only against its own file, so a kernel
+    calling into a changed module would otherwise load stale code; a new hash is a new,
+    empty folder."""
+    package = Path(__file__).parent
+    digest = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        digest.update((package / name).read_bytes())
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache", "swarmfield"
+    )
+    return Path(base) / f"kernels-{digest.hexdigest()[:16]}"
+
+
+def _use_cache_dir() -> None:
+    """Point numba at :func:`cache_dir` (before any kernel is decorated: numba reads it
+    then), unless it cannot be made, where numba's own places stay."""
+    path = cache_dir()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return
+    numba.config.CACHE_DIR = str(path)
+
+
+if numba is not None:
+    _use_cache_dir()
+
+#: Most grid cells per obstacle; a sparser grid has wider cells.
+CELLS_PER_OBSTACLE = 4
+#: Positions in the obstacle tuple.
+CC, CR, BC, BH, LOWS, HIGHS, ORIGIN, DIMS, START, ITEMS, GRID = range(11)
+PA, PB, PAB, PAB2, PPTR, PFIELD = range(11, 17)
+
+
+def jit(fn: Callable) -> Callable:
+    """``numba.njit`` as every kernel of the compiled engine is built (cached on disk, no
+    fast-math, releasing the GIL); the plain function without numba."""
+    return fn if numba is None else numba.njit(cache=True, fastmath=False, nogil=True)(fn)
+
+
+def inline(fn: Callable) -> Callable:
+    """:func:`jit`, inlined into every caller by numba itself: for small functions called in
+    the innermost loops with the obstacle tuple, whose passing would cost more than their
+    work (the tuple's arrays travel as about a hundred scalar arguments)."""
+    if numba is None:
+        return fn
+    return numba.njit(cache=True, fastmath=False, nogil=True, inline="always")(fn)
+
+
+@jit
+def norm(v):
+    """Euclidean norm of a vector, summed in axis order."""
+    s = 0.0
+    for a in range(v.shape[0]):
+        s += v[a] * v[a]
+    return np.sqrt(s)
+
+
+# The helpers below are kept small, so the compiler inlines them: a call it does not inline
+# costs about 100 ns here with array arguments, twenty times the distance it computes.
+
+
+@jit
+def _centre_gap(P, i, cc, j):
+    """Distance from ``P[i]`` to the centre of circle ``j``."""
+    s = 0.0
+    for a in range(P.shape[1]):
+        g = P[i, a] - cc[j, a]
+        s += g * g
+    return np.sqrt(s)
+
+
+@jit
+def _circle_rho(P, i, cc, cr, j):
+    """Signed distance of point ``P[i]`` to circle ``j`` (as :meth:`Circles.signed_distance`)."""
+    return _centre_gap(P, i, cc, j) - cr[j]
+
+
+@jit
+def _box_rho(P, i, bc, bh, j):
+    """Signed distance of ``P[i]`` to box ``j`` (as :meth:`Boxes.signed_distance`)."""
+    out = 0.0
+    most = -np.inf
+    for a in range(P.shape[1]):
+        q = abs(P[i, a] - bc[j, a]) - bh[j, a]
+        if q > 0.0:
+            out += q * q
+        most = max(most, q)
+    return np.sqrt(out) + min(most, 0.0)
+
+
+@inline
+def edge_gap(P, i, obs, e, gap):
+    """``P[i]`` minus its foot on polygon edge ``e`` into ``gap``; the squared distance (as
+    :meth:`Polygon._edge_gaps`)."""
+    pa, pab, pab2 = obs[PA], obs[PAB], obs[PAB2]
+    dot = 0.0
+    for a in range(2):
+        dot += (P[i, a] - pa[e, a]) * pab[e, a]
+    s = min(max(dot / pab2[e], 0.0), 1.0)
+    d2 = 0.0
+    for a in range(2):
+        g = (P[i, a] - pa[e, a]) - s * pab[e, a]
+        gap[a] = g
+        d2 += g * g
+    return d2
+
+
+@jit
+def _poly_inside(P, i, obs, p):
+    """Even-odd rule for ``P[i]`` and polygon ``p`` (as :meth:`Polygon._inside`)."""
+    pa, pb, ptr = obs[PA], obs[PB], obs[PPTR]
+    x, y = P[i, 0], P[i, 1]
+    crossings = 0
+    for e in range(ptr[p], ptr[p + 1]):
+        ay, by = pa[e, 1], pb[e, 1]
+        if (ay > y) != (by > y):
+            x_cross = pa[e, 0] + (y - ay) * (pb[e, 0] - pa[e, 0]) / (by - ay)
+            if x < x_cross:
+                crossings += 1
+    return crossings % 2 == 1
+
+
+@jit
+def _poly_nearest(P, i, obs, p, gap):
+    """The nearest edge of polygon ``p`` to ``P[i]`` (the first of equals, as ``argmin``) and
+    its squared distance; its gap into ``gap``."""
+    best, edge = np.inf, -1
+    here = np.empty(2)
+    for e in range(obs[PPTR][p], obs[PPTR][p + 1]):
+        d2 = edge_gap(P, i, obs, e, here)
+        if d2 < best:
+            best, edge = d2, e
+            gap[0], gap[1] = here[0], here[1]
+    return best, edge
+
+
+@jit
+def _poly_rho(P, i, obs, p):
+    """Signed distance of ``P[i]`` to polygon ``p`` (as :meth:`Polygon.signed_distance`)."""
+    gap = np.empty(2)
+    d2, _ = _poly_nearest(P, i, obs, p, gap)
+    dist = np.sqrt(d2)
+    return -dist if _poly_inside(P, i, obs, p) else dist
+
+
+@jit
+def _circle_normal(P, i, cc, j, normal):
+    """``grad rho`` of circle ``j`` at ``P[i]`` into ``normal`` (as :meth:`Circles.normal`)."""
+    gap = _centre_gap(P, i, cc, j)
+    for a in range(P.shape[1]):
+        normal[a] = (P[i, a] - cc[j, a]) / gap if gap > 0 else 0.0
+
+
+@jit
+def _box_normal(P, i, bc, bh, j, normal):
+    """``grad rho`` of box ``j`` at ``P[i]`` into ``normal`` (as :meth:`Boxes.normal`)."""
+    d = P.shape[1]
+    s = 0.0
+    axis, most = 0, -np.inf
+    for a in range(d):
+        q = abs(P[i, a] - bc[j, a]) - bh[j, a]
+        if q > most:
+            axis, most = a, q
+        if q > 0.0:
+            s += q * q
+    out_norm = np.sqrt(s)
+    for a in range(d):
+        q = abs(P[i, a] - bc[j, a]) - bh[j, a]
+        side = np.sign(P[i, a] - bc[j, a])
+        if out_norm > 0:
+            normal[a] = side * (max(q, 0.0) / out_norm)
+        else:
+            normal[a] = side if a == axis else 0.0
+
+
+@jit
+def _poly_normal(P, i, obs, p, normal):
+    """``grad rho`` of polygon ``p`` at ``P[i]`` into ``normal`` (as :meth:`Polygon.normal`)."""
+    gap = np.empty(2)
+    d2, _ = _poly_nearest(P, i, obs, p, gap)
+    dist = np.sqrt(d2)
+    sign = -1.0 if _poly_inside(P, i, obs, p) else 1.0
+    for a in range(2):
+        foot = P[i, a] - gap[a]
+        v = P[i, a] - foot
+        normal[a] = sign * (v / dist) if dist > 0 else 0.0
+
+
+@inline
+def normal_of(P, i, obs, j, normal):
+    """``grad rho`` of obstacle ``j`` at ``P[i]`` into ``normal``."""
+    mc, mb = obs[CR].shape[0], obs[BC].shape[0]
+    if j < mc:
+        _circle_normal(P, i, obs[CC], j, normal)
+    elif j < mc + mb:
+        _box_normal(P, i, obs[BC], obs[BH], j - mc, normal)
+    else:
+        _poly_normal(P, i, obs, j - mc - mb, normal)
+
+
+@inline
+def n_obstacles(obs):
+    """How many obstacles the tuple holds."""
+    return obs[CR].shape[0] + obs[BC].shape[0] + obs[PPTR].shape[0] - 1
+
+
+@jit
+def _cell(P, i, origin, h, c):
+    """The grid cell of ``P[i]`` into ``c`` (three coordinates, unclamped; the third stays 0
+    in 2D)."""
+    for a in range(P.shape[1]):
+        c[a] = np.int64(np.floor((P[i, a] - origin[a]) / h))
+
+
+@jit
+def _gather(dims, start, items, c, ring, buf):
+    """Obstacles of the grid cells at Chebyshev distance ``ring`` from cell ``c`` (``ring``
+    0: the cell itself; -1: the 3^d cells around it), into ``buf``; how many."""
+    reach = 1 if ring < 0 else ring
+    count = 0
+    for x in range(max(c[0] - reach, 0), min(c[0] + reach, dims[0] - 1) + 1):
+        for y in range(max(c[1] - reach, 0), min(c[1] + reach, dims[1] - 1) + 1):
+            for z in range(max(c[2] - reach, 0), min(c[2] + reach, dims[2] - 1) + 1):
+                if ring >= 0 and max(abs(x - c[0]), abs(y - c[1]), abs(z - c[2])) != ring:
+                    continue
+                cell = (x * dims[1] + y) * dims[2] + z
+                for e in range(start[cell], start[cell + 1]):
+                    buf[count] = items[e]
+                    count += 1
+    return count
+
+
+@jit
+def _sort_small(buf, count):
+    """Insertion sort of ``buf[:count]`` in place (a few candidates; no allocation)."""
+    for e in range(1, count):
+        v = buf[e]
+        f = e - 1
+        while f >= 0 and buf[f] > v:
+            buf[f + 1] = buf[f]
+            f -= 1
+        buf[f + 1] = v
+
+
+@inline
+def candidates(P, i, obs, cell, buf):
+    """The circles and boxes that may lie within ``rho0`` of ``P[i]``, ascending, into
+    ``buf``, from the 3^d grid cells around it (the grid holds only those; polygons are
+    measured apart); how many."""
+    cell[:] = 0
+    _cell(P, i, obs[ORIGIN], obs[GRID][0], cell)
+    count = _gather(obs[DIMS], obs[START], obs[ITEMS], cell, -1, buf)
+    _sort_small(buf, count)  # the order of the numpy sums
+    return count
+
+
+@inline
+def convex_rho(P, i, j, cc, cr, bc, bh):
+    """Signed distance of ``P[i]`` to circle ``j`` or, past the circles, box ``j - mc``."""
+    mc = cr.shape[0]
+    return _circle_rho(P, i, cc, cr, j) if j < mc else _box_rho(P, i, bc, bh, j - mc)
+
+
+@jit
+def clearance(P, i, obs, c, buf):
+    """Smallest signed distance of ``P[i]`` to any obstacle (as :meth:`World.clearance`):
+    the polygons, then every circle and box without the grid (or from outside it; plain
+    minimum loops, which the compiler vectorizes); else the grid's circles and boxes ring by
+    ring of cells around it until no farther ring can hold a nearer one (cells of ring
+    ``r + 1`` and beyond are ``r`` cell widths away)."""
+    origin, dims, start, items, grid_on = obs[ORIGIN], obs[DIMS], obs[START], obs[ITEMS], obs[GRID]
+    h, r_max, on = grid_on[0], grid_on[1], grid_on[2]
+    cc, cr, bc, bh = obs[CC], obs[CR], obs[BC], obs[BH]
+    best = np.inf
+    for p in range(obs[PPTR].shape[0] - 1):
+        best = min(best, _poly_rho(P, i, obs, p))
+    c[:] = 0
+    outside = False
+    if on != 0.0:
+        _cell(P, i, origin, h, c)
+        for a in range(3):
+            outside = outside or c[a] < 0 or c[a] >= dims[a]
+    if on == 0.0 or outside:
+        for j in range(cr.shape[0]):
+            best = min(best, _circle_rho(P, i, cc, cr, j))
+        for j in range(bc.shape[0]):
+            best = min(best, _box_rho(P, i, bc, bh, j))
+        return best
+    ring = 0
+    while True:
+        for e in range(_gather(dims, start, items, c, ring, buf)):
+            best = min(best, convex_rho(P, i, buf[e], cc, cr, bc, bh))
+        covered = True
+        for a in range(3):
+            covered = covered and c[a] - ring <= 0 and c[a] + ring >= dims[a] - 1
+        if ring * h - r_max >= best or covered:
+            return best
+        ring += 1
+
+
+@jit
+def nearest(P, i, obs):
+    """The obstacle nearest ``P[i]`` (the lowest of equals, as
+    :meth:`World.nearest_obstacle`) and its signed distance, over every obstacle (only
+    escapes sliding along a wall ask); ``(inf, -1)`` without obstacles."""
+    cc, cr, bc, bh = obs[CC], obs[CR], obs[BC], obs[BH]
+    mc, mb = cr.shape[0], bc.shape[0]
+    best, which = np.inf, -1
+    for j in range(mc + mb):
+        r = convex_rho(P, i, j, cc, cr, bc, bh)
+        if r < best:
+            best, which = r, j
+    for p in range(obs[PPTR].shape[0] - 1):
+        r = _poly_rho(P, i, obs, p)
+        if r < best:
+            best, which = r, mc + mb + p
+    return best, which
+
+
+@jit
+def _orient(p0, p1, q0, q1, r0, r1):
+    return (q0 - p0) * (r1 - p1) - (q1 - p1) * (r0 - p0)
+
+
+@jit
+def _poly_crossed(p, q, obs, poly):
+    """Whether segment ``p -> q`` starts inside polygon ``poly`` or meets an edge (as
+    :meth:`Polygon.crossed`)."""
+    pa, pb, ptr = obs[PA], obs[PB], obs[PPTR]
+    for e in range(ptr[poly], ptr[poly + 1]):
+        a0, a1, b0, b1 = pa[e, 0], pa[e, 1], pb[e, 0], pb[e, 1]
+        o1 = _orient(p[0], p[1], q[0], q[1], a0, a1)
+        o2 = _orient(p[0], p[1], q[0], q[1], b0, b1)
+        o3 = _orient(a0, a1, b0, b1, p[0], p[1])
+        o4 = _orient(a0, a1, b0, b1, q[0], q[1])
+        boxes = True
+        for a in range(2):
+            lo_pq, hi_pq = min(p[a], q[a]), max(p[a], q[a])
+            lo_ab, hi_ab = min(pa[e, a], pb[e, a]), max(pa[e, a], pb[e, a])
+            boxes = boxes and lo_pq <= hi_ab and lo_ab <= hi_pq
+        if o1 * o2 <= 0 and o3 * o4 <= 0 and boxes:
+            return True
+    return _poly_inside(p.reshape(1, 2), 0, obs, poly)
+
+
+@jit
+def crossed(p, q, obs):
+    """Whether segment ``p -> q`` meets any obstacle (closed sets), exactly (as
+    :meth:`World.crossed`)."""
+    cc, cr, lows, highs = obs[CC], obs[CR], obs[LOWS], obs[HIGHS]
+    d = p.shape[0]
+    v = q - p
+    vv = 0.0
+    for a in range(d):
+        vv += v[a] * v[a]
+    for j in range(cc.shape[0]):
+        wv = 0.0
+        for a in range(d):
+            wv += (cc[j, a] - p[a]) * v[a]
+        along = wv / vv if vv > 0 else 0.0
+        along = min(max(along, 0.0), 1.0)
+        g = 0.0
+        for a in range(d):
+            e = cc[j, a] - p[a] - along * v[a]
+            g += e * e
+        if g <= cr[j] ** 2:
+            return True
+    for j in range(lows.shape[0]):
+        enter, leave = -np.inf, np.inf
+        for a in range(d):
+            lo = lows[j, a] - p[a]
+            hi = highs[j, a] - p[a]
+            if v[a] == 0.0:
+                if lo <= 0 and hi >= 0:
+                    t_in, t_out = -np.inf, np.inf
+                else:
+                    t_in, t_out = np.inf, -np.inf
+            else:
+                t1, t2 = lo / v[a], hi / v[a]
+                t_in, t_out = min(t1, t2), max(t1, t2)
+            enter = max(enter, t_in)
+            leave = min(leave, t_out)
+        if enter <= leave and leave >= 0.0 and enter <= 1.0:
+            return True
+    for poly in range(obs[PPTR].shape[0] - 1):
+        if _poly_crossed(p, q, obs, poly):
+            return True
+    return False
+
+
+@jit
+def segment_clear(p, q, keep, obs, cell, buf):
+    """Whether segment ``p -> q`` keeps more than ``keep`` from every obstacle, by sphere
+    tracing (as :meth:`World.segments_clear`; exact, :func:`crossed`, for ``keep`` 0)."""
+    if n_obstacles(obs) == 0:
+        return True
+    if keep == 0.0:
+        return not crossed(p, q, obs)
+    d = p.shape[0]
+    length = norm(q - p)
+    direction = np.zeros(d)
+    if length > 0:
+        for a in range(d):
+            direction[a] = (q[a] - p[a]) / length
+    least = SEGMENT_LEAST_ADVANCE * keep
+    here = np.empty((1, d))
+    done = 0.0
+    while True:
+        along = min(done, length)
+        for a in range(d):
+            here[0, a] = p[a] + along * direction[a]
+        room = clearance(here, 0, obs, cell, buf) - keep
+        if room <= 0:
+            return False
+        if done >= length:
+            return True
+        done += max(room, least)
+
+
+def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, ...]:
+    """The still obstacles of ``scenario`` as the kernels' tuple (positions named by this
+    module's constants): circle centres and radii, box centres, half sizes, lows and highs,
+    the grid of the circles and boxes (:func:`grid`), then the polygons' edges (start and
+    end vertices, edge vectors, squared lengths, each polygon's first edge, and the polygon
+    field, 0 ``edges`` or 1 ``nearest``)."""
+    d, rho0 = scenario.dim, scenario.planner.rho0
+    shapes = scenario.world.shapes
+    circles = [s for s in shapes if isinstance(s, Circles)]
+    boxes = [s for s in shapes if isinstance(s, Boxes)]
+    polygons = [s for s in shapes if isinstance(s, Polygon)]
+    cc = np.vstack([s.centers for s in circles]) if circles else np.zeros((0, d))
+    cr = np.concatenate([s.radii for s in circles]) if circles else np.zeros(0)
+    lows = np.vstack([s.lows for s in boxes]) if boxes else np.zeros((0, d))
+    highs = np.vstack([s.highs for s in boxes]) if boxes else np.zeros((0, d))
+    bc, bh = (lows + highs) / 2, (highs - lows) / 2
+    spheres = [s.spheres() for s in [*circles, *boxes]]  # polygons are measured apart
+    centres = np.vstack([c for c, _ in spheres]) if spheres else np.zeros((0, d))
+    radii = np.concatenate([r for _, r in spheres]) if spheres else np.zeros(0)
+    m = centres.shape[0]
+    culled = m >= 2 and scenario.n * m > geometry.DENSE_PAIRS
+    edges = [(s._a, s._b, s._ab, s._ab2) for s in polygons]
+    pa, pb, pab, pab2 = (
+        (np.vstack([e[k] for e in edges]) if k < 3 else np.concatenate([e[k] for e in edges]))
+        if edges
+        else (np.zeros((0, d)) if k < 3 else np.zeros(0))
+        for k in range(4)
+    )
+    pptr = np.concatenate([[0], np.cumsum([s.vertices.shape[0] for s in polygons])])
+    field = np.array([int(scenario.planner.polygon_field == "nearest")], dtype=np.int64)
+    grid_arrays = grid(centres, radii, rho0, culled)
+    return (cc, cr, bc, bh, lows, highs, *grid_arrays, pa, pb, pab, pab2,
+            pptr.astype(np.int64), field)  # fmt: skip
+
+
+def grid(
+    centres: np.ndarray, radii: np.ndarray, rho0: float, culled: bool
+) -> tuple[np.ndarray, ...]:
+    """A uniform grid of the obstacles' bounding spheres (centre binned): origin, cells per
+    axis (three, the last 1 in 2D), CSR cell starts and obstacle indices (ascending in each
+    cell), and ``[cell size, largest radius, in use]``. Cells are at least
+    ``rho0`` plus the largest radius wide, so the 3^d cells around a UAV hold every obstacle
+    within ``rho0`` of it; at most :data:`CELLS_PER_OBSTACLE` cells per obstacle."""
+    m, d = centres.shape
+    origin = np.zeros(3)
+    dims = np.ones(3, dtype=np.int64)
+    if not culled:
+        empty = np.zeros(1, dtype=np.int64)
+        return origin, dims, empty, empty, np.array([1.0, 0.0, 0.0])
+    r_max = float(radii.max())
+    h = rho0 + r_max
+    origin[:d] = centres.min(axis=0)
+    span = centres.max(axis=0) - origin[:d]
+    while True:
+        dims[:d] = np.floor(span / h).astype(np.int64) + 1
+        if dims.prod() <= max(64, CELLS_PER_OBSTACLE * m):
+            break
+        h *= 2.0
+    cell = np.floor((centres - origin[:d]) / h).astype(np.int64)
+    cell = np.minimum(cell, dims[:d] - 1)
+    padded = np.zeros((m, 3), dtype=np.int64)
+    padded[:, :d] = cell
+    flat = (padded[:, 0] * dims[1] + padded[:, 1]) * dims[2] + padded[:, 2]
+    items = np.argsort(flat, kind="stable").astype(np.int64)
+    start = np.searchsorted(flat[items], np.arange(dims.prod() + 1)).astype(np.int64)
+    return origin, dims, start, items, np.array([h, r_max, 1.0])

@@ -21,10 +21,9 @@ from swarmfield.compiled_shapes import (
     GRID,
     PFIELD,
     PPTR,
-    _box_rho,
-    _circle_rho,
-    _poly_rho,
+    box_rho,
     candidates,
+    circle_rho,
     clearance,
     convex_rho,
     edge_gap,
@@ -33,6 +32,7 @@ from swarmfield.compiled_shapes import (
     norm,
     normal_of,
     numba,
+    poly_rho,
 )
 from swarmfield.fields._pairs import RHO_FLOOR
 from swarmfield.fields.aapf import GAIN_DELTA, RHO_G_FLOOR
@@ -116,12 +116,12 @@ def repulsion_at(P, i, goal, obs, fp, planner, cell, buf, work, rep):
     mc, mb = cr.shape[0], bc.shape[0]
     if obs[GRID][2] == 0.0:
         for j in range(mc):
-            r_obs = _circle_rho(P, i, cc, cr, j)
+            r_obs = circle_rho(P, i, cc, cr, j)
             best = min(best, r_obs)
             if r_obs < rho0:
                 potential += _elements(P, i, obs, j, r_obs, safe, rel, fp, planner, work, rep)
         for j in range(mb):
-            r_obs = _box_rho(P, i, bc, bh, j)
+            r_obs = box_rho(P, i, bc, bh, j)
             best = min(best, r_obs)
             if r_obs < rho0:
                 potential += _elements(P, i, obs, mc + j, r_obs, safe, rel, fp, planner, work,
@@ -134,7 +134,7 @@ def repulsion_at(P, i, goal, obs, fp, planner, cell, buf, work, rep):
             if r_obs < rho0:
                 potential += _elements(P, i, obs, j, r_obs, safe, rel, fp, planner, work, rep)
     for p in range(obs[PPTR].shape[0] - 1):
-        r_obs = _poly_rho(P, i, obs, p)
+        r_obs = poly_rho(P, i, obs, p)
         best = min(best, r_obs)
         if r_obs < rho0:
             potential += _elements(P, i, obs, mc + mb + p, r_obs, safe, rel, fp, planner, work,

@@ -112,13 +112,13 @@ def _centre_gap(P, i, cc, j):
 
 
 @jit
-def _circle_rho(P, i, cc, cr, j):
+def circle_rho(P, i, cc, cr, j):
     """Signed distance of point ``P[i]`` to circle ``j`` (as :meth:`Circles.signed_distance`)."""
     return _centre_gap(P, i, cc, j) - cr[j]
 
 
 @jit
-def _box_rho(P, i, bc, bh, j):
+def box_rho(P, i, bc, bh, j):
     """Signed distance of ``P[i]`` to box ``j`` (as :meth:`Boxes.signed_distance`)."""
     out = 0.0
     most = -np.inf
@@ -177,7 +177,7 @@ def _poly_nearest(P, i, obs, p, gap):
 
 
 @jit
-def _poly_rho(P, i, obs, p):
+def poly_rho(P, i, obs, p):
     """Signed distance of ``P[i]`` to polygon ``p`` (as :meth:`Polygon.signed_distance`)."""
     gap = np.empty(2)
     d2, _ = _poly_nearest(P, i, obs, p, gap)
@@ -300,7 +300,7 @@ def candidates(P, i, obs, cell, buf):
 def convex_rho(P, i, j, cc, cr, bc, bh):
     """Signed distance of ``P[i]`` to circle ``j`` or, past the circles, box ``j - mc``."""
     mc = cr.shape[0]
-    return _circle_rho(P, i, cc, cr, j) if j < mc else _box_rho(P, i, bc, bh, j - mc)
+    return circle_rho(P, i, cc, cr, j) if j < mc else box_rho(P, i, bc, bh, j - mc)
 
 
 @jit
@@ -315,7 +315,7 @@ def clearance(P, i, obs, c, buf):
     cc, cr, bc, bh = obs[CC], obs[CR], obs[BC], obs[BH]
     best = np.inf
     for p in range(obs[PPTR].shape[0] - 1):
-        best = min(best, _poly_rho(P, i, obs, p))
+        best = min(best, poly_rho(P, i, obs, p))
     c[:] = 0
     outside = False
     if on != 0.0:
@@ -324,9 +324,9 @@ def clearance(P, i, obs, c, buf):
             outside = outside or c[a] < 0 or c[a] >= dims[a]
     if on == 0.0 or outside:
         for j in range(cr.shape[0]):
-            best = min(best, _circle_rho(P, i, cc, cr, j))
+            best = min(best, circle_rho(P, i, cc, cr, j))
         for j in range(bc.shape[0]):
-            best = min(best, _box_rho(P, i, bc, bh, j))
+            best = min(best, box_rho(P, i, bc, bh, j))
         return best
     ring = 0
     while True:
@@ -353,7 +353,7 @@ def nearest(P, i, obs):
         if r < best:
             best, which = r, j
     for p in range(obs[PPTR].shape[0] - 1):
-        r = _poly_rho(P, i, obs, p)
+        r = poly_rho(P, i, obs, p)
         if r < best:
             best, which = r, mc + mb + p
     return best, which

@@ -549,7 +549,7 @@ def settings(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     deflected = PLANNERS[scenario.planner.name].deflected  # type: ignore[attr-defined]
     s = scenario.planner.escape
-    window = s.stall_window(scenario.sim.dt, scenario.limit("v_max"))
+    steps = s.stall_steps(scenario.sim.dt, scenario.limit("v_max"))
     efp = np.array(
         [s.stall_distance, s.goal_margin, s.t0, s.beta, s.t_min, s.step, s.max_length,
          s.clearance + float(scenario.radius.max()), s.min_distance, s.c, np.radians(s.theta0),
@@ -561,7 +561,7 @@ def settings(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
          s.max_attempts, s.step_mode == "controller", s.stop_turning, RULES[s.direction_rule],
          s.energy == "total", s.slide, s.with_repulsion, s.escape_test == "angle",
          SUSPEND_CODES[s.suspend_links], s.follow == "trail",
-         max(1, round(window / scenario.sim.dt)), int(np.ceil(s.lookahead / s.step)),
+         max(1, steps), int(np.ceil(s.lookahead / s.step)),
          int(np.ceil(s.max_length / s.step))],
         dtype=np.int64,
     )  # fmt: skip
@@ -572,8 +572,8 @@ def state(scenario: Scenario, rng: np.random.Generator, on: bool, events: int) -
     """A run's escape state at its start, room for ``events`` escape events (all arrays
     empty-sized for a planner without an escape, ``on`` false)."""
     n, d = scenario.n, scenario.dim
-    window = scenario.planner.escape.stall_window(scenario.sim.dt, scenario.limit("v_max"))
-    half = max(1, max(2, round(window / scenario.sim.dt)) // 2) if on else 1
+    steps = scenario.planner.escape.stall_steps(scenario.sim.dt, scenario.limit("v_max"))
+    half = max(1, max(2, steps) // 2) if on else 1
     trail = np.zeros((MAX_TRAIL if on else 1, d))
     trail[0] = scenario.start[0]
     vectors = np.zeros((8, n, d))

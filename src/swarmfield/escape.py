@@ -197,8 +197,8 @@ class Escape:
         self.path_clearance = settings.clearance + float(sc.radius.max())
         n, d = sc.n, sc.dim
         self.dt = sc.sim.dt
-        window = settings.stall_window(self.dt, sc.limit("v_max"))
-        self.detector = StallDetector(n, d, max(2, round(window / self.dt)))
+        steps = settings.stall_steps(self.dt, sc.limit("v_max"))
+        self.detector = StallDetector(n, d, max(2, steps))
         self.active = np.zeros(n, dtype=bool)
         self.attempts = np.zeros(n, dtype=int)
         self.trap = np.zeros((n, d))
@@ -215,7 +215,7 @@ class Escape:
         self.flown = np.zeros(n)
         self.last = sc.start.copy()
         self.event = np.full(n, -1)
-        self.lookahead_every = max(1, round(window / self.dt))
+        self.lookahead_every = max(1, steps)
         # the leader's path, a point every `step`, the newest MAX_TRAIL kept
         self.trail: deque[np.ndarray] = deque([sc.start[0].copy()], maxlen=MAX_TRAIL)
         self.following = np.zeros(n, dtype=bool)

@@ -282,6 +282,11 @@ class EscapeSpec(Section):
             window = max(window, STALL_WINDOW_DISTANCES * self.stall_distance / float(v_max.min()))
         return window
 
+    def stall_steps(self, dt: float, v_max: np.ndarray | None) -> int:
+        """:meth:`stall_window` in steps of ``dt``, rounded (both engines size the detector
+        and time the look-ahead by it)."""
+        return round(self.stall_window(dt, v_max) / dt)
+
     @model_validator(mode="after")
     def _bounded_arcs(self) -> EscapeSpec:
         for name in ("lookahead", "max_length"):

@@ -35,18 +35,9 @@ import numpy as np
 
 from swarmfield import compiled_escape as esc
 from swarmfield.compiled_fields import control_row, field, limit, targets
-from swarmfield.compiled_shapes import (
-    clearance as point_clearance,
-)
-from swarmfield.compiled_shapes import (
-    crossed as segment_crossed,
-)
-from swarmfield.compiled_shapes import (
-    jit,
-    n_obstacles,
-    norm,
-    obstacle_arrays,
-)
+from swarmfield.compiled_shapes import clearance as point_clearance
+from swarmfield.compiled_shapes import crossed as segment_crossed
+from swarmfield.compiled_shapes import jit, n_obstacles, norm, obstacle_arrays
 from swarmfield.errors import ScenarioError, missing_extra
 from swarmfield.result import Result
 from swarmfield.simulate import (
@@ -335,9 +326,6 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
             return
         for i in range(n):
             path[i] += norm(dX[i])
-
-
-@dataclass
 
 
 @dataclass

@@ -18,21 +18,28 @@ from swarmfield.compiled_shapes import (
     BH,
     CC,
     CR,
+    DIMS,
     GRID,
+    ITEMS,
+    ORIGIN,
     PFIELD,
     PPTR,
+    START,
+    box_normal,
     box_rho,
-    candidates,
+    cell_of,
+    circle_normal,
     circle_rho,
     clearance,
-    convex_rho,
     edge_gap,
+    gather,
     inline,
     jit,
     norm,
-    normal_of,
     numba,
+    poly_normal,
     poly_rho,
+    sort_small,
 )
 from swarmfield.fields._pairs import RHO_FLOOR
 from swarmfield.fields.aapf import GAIN_DELTA, RHO_G_FLOOR
@@ -45,103 +52,137 @@ K_ATT0, K_REP, RHO0, B, RHO_G, DT, TOL, ALPHA, MAX_STEP, MIN_CLEAR = range(10)
 
 
 @inline
-def _element(r_obs, normal, safe, rel, fp, planner, rep):
-    """One repulsion element at signed distance ``r_obs`` with unit normal ``normal`` added
-    into ``rep`` (eq. 9 for ``apf``, eqs. 14-16 for ``aapf``, as
-    :func:`swarmfield.fields.apf.repulsion` and :func:`swarmfield.fields.aapf.repulsion`);
-    returns its potential (eq. 6 or 12)."""
-    k_rep, rho0, b = fp[K_REP], fp[RHO0], fp[B]
+def _weights(r_obs, safe, k_rep, rho0, b, planner):
+    """One repulsion element at signed distance ``r_obs``: its weights on the unit normal
+    and on the unit vector from the target, and its potential (eq. 9 and eq. 6 for ``apf``,
+    as :func:`swarmfield.fields.apf.repulsion`; eqs. 14-16 and eq. 12 for ``aapf``, as
+    :func:`swarmfield.fields.aapf.repulsion`). Scalars only: an inlined function with array
+    arguments costs a reference count update of each per call."""
     r = max(r_obs, RHO_FLOOR)
     gap = 1.0 / r - 1.0 / rho0
     if planner == 0:
-        for a in range(rep.shape[0]):
-            rep[a] += (k_rep * gap / r**2) * normal[a]
-        return 0.5 * k_rep * gap**2
+        return k_rep * gap / r**2, 0.0, 0.5 * k_rep * gap**2
     scale = safe**b
-    away = k_rep * gap / r**2 * scale
     toward = -0.5 * b * k_rep * gap**2 * safe ** (b - 1.0)
+    return k_rep * gap / r**2 * scale, toward, 0.5 * k_rep * gap**2 * scale
+
+
+@jit
+def _add(rep, away, normal, toward, rel, safe):
+    """``rep += away * normal + toward * rel / safe``, axis by axis."""
     for a in range(rep.shape[0]):
         rep[a] += away * normal[a] + toward * (rel[a] / safe)
-    return 0.5 * k_rep * gap**2 * scale
 
 
 @inline
 def scratch(d):
-    """Scratch vectors for :func:`repulsion_at`: separate arrays in a tuple, not rows of one
-    (a row is a view, and every view taken in a loop costs two reference count updates)."""
-    return np.zeros(d), np.zeros(d), np.zeros(2)
+    """Scratch for :func:`repulsions`: vectors and the two results of :func:`repulsion_at`,
+    separate arrays in a tuple, not rows of one (a row is a view, and every view taken in a
+    loop costs two reference count updates)."""
+    return np.zeros(d), np.zeros(d), np.zeros(2), np.zeros(2), np.zeros(d)
 
 
-@inline
-def _elements(P, i, obs, j, r_obs, safe, rel, fp, planner, work, rep):
-    """Obstacle ``j``'s repulsion at ``P[i]``, at signed distance ``r_obs < rho0``, added
-    into ``rep``: one element, or each edge of a polygon within ``rho0`` with
-    ``polygon_field: edges``; returns the potential."""
-    rho0 = fp[RHO0]
-    _, normal, gap = work
-    convex = obs[CR].shape[0] + obs[BC].shape[0]
-    if j < convex or obs[PFIELD][0] == 1:
-        normal_of(P, i, obs, j, normal)
-        return _element(r_obs, normal, safe, rel, fp, planner, rep)
+@jit
+def _polygon_elements(P, i, obs, p, r_obs, safe, rel, fp, planner, work, rep):
+    """Polygon ``p``'s repulsion at ``P[i]`` (signed distance ``r_obs < rho0``) added into
+    ``rep``: one element at the nearest point with ``polygon_field: nearest``, else one for
+    each edge within ``rho0``; returns the potential."""
+    k_rep, rho0, b = fp[K_REP], fp[RHO0], fp[B]
+    _, normal, gap, _, _ = work
+    if obs[PFIELD][0] == 1:
+        poly_normal(P, i, obs, p, normal)
+        away, toward, u = _weights(r_obs, safe, k_rep, rho0, b, planner)
+        _add(rep, away, normal, toward, rel, safe)
+        return u
     sign = -1.0 if r_obs < 0 else 1.0
     ptr = obs[PPTR]
     potential = 0.0
-    for edge in range(ptr[j - convex], ptr[j - convex + 1]):
+    for edge in range(ptr[p], ptr[p + 1]):
         d2 = edge_gap(P, i, obs, edge, gap)
         if d2 < rho0**2:
             dist = np.sqrt(d2)
             for a in range(2):
                 normal[a] = sign * (gap[a] / dist) if dist > 0 else 0.0
-            potential += _element(sign * dist, normal, safe, rel, fp, planner, rep)
+            away, toward, u = _weights(sign * dist, safe, k_rep, rho0, b, planner)
+            _add(rep, away, normal, toward, rel, safe)
+            potential += u
     return potential
 
 
-@inline
-def repulsion_at(P, i, goal, obs, fp, planner, cell, buf, work, rep):
-    """The repulsion at ``P[i]`` for a UAV with target ``goal`` into ``rep``, summed over the
-    elements within ``rho0`` (obstacles, or a polygon's edges with ``polygon_field: edges``)
-    in obstacle order; returns the point's clearance and the repulsive potential. ``work``
-    is :func:`scratch`: ``work[0]`` holds ``P[i] - goal`` after the call. Circles and boxes
-    come from the grid when it is in use, polygons are measured apart."""
+@jit
+def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, potential, rep):
+    """The repulsion at the points ``P[lo..hi-1]`` for UAVs with targets ``goals[0..]`` (row
+    ``i - lo`` for point ``i``), summed over the elements within ``rho0`` (obstacles, or a
+    polygon's edges with ``polygon_field: edges``) in obstacle order, into row ``i - lo`` of
+    ``rep``; each point's clearance and repulsive potential into ``clear`` and ``potential``.
+    ``work`` is :func:`scratch`: ``work[0]`` holds the last ``P[i] - goal``. Circles and
+    boxes come from the grid when it is in use, polygons are measured apart.
+
+    The loop over the points is here, and written flat with the obstacle arrays taken from
+    the tuple once, because this is where a run's time goes: a call per point, or helpers
+    inlined with array arguments (or the tuple), add reference count updates per point or
+    per obstacle (measured 1.8x slower at n = m = 1,000)."""
     d = P.shape[1]
-    rho0 = fp[RHO0]
-    rel = work[0]
-    for a in range(d):
-        rel[a] = P[i, a] - goal[a]
-        rep[a] = 0.0
-    safe = max(norm(rel), RHO_G_FLOOR)
-    potential = 0.0
-    best = np.inf
+    k_rep, rho0, b = fp[K_REP], fp[RHO0], fp[B]
+    rel, normal, _, _, acc = work  # acc: the sum, local (not a row of rep) as it grows
     cc, cr, bc, bh = obs[CC], obs[CR], obs[BC], obs[BH]
-    mc, mb = cr.shape[0], bc.shape[0]
-    if obs[GRID][2] == 0.0:
-        for j in range(mc):
-            r_obs = circle_rho(P, i, cc, cr, j)
-            best = min(best, r_obs)
-            if r_obs < rho0:
-                potential += _elements(P, i, obs, j, r_obs, safe, rel, fp, planner, work, rep)
-        for j in range(mb):
-            r_obs = box_rho(P, i, bc, bh, j)
-            best = min(best, r_obs)
-            if r_obs < rho0:
-                potential += _elements(P, i, obs, mc + j, r_obs, safe, rel, fp, planner, work,
-                                       rep)  # fmt: skip
-    else:
-        for e in range(candidates(P, i, obs, cell, buf)):
+    origin, dims, start, items, grid_on = obs[ORIGIN], obs[DIMS], obs[START], obs[ITEMS], obs[GRID]
+    culled = grid_on[2] != 0.0
+    mc = cr.shape[0]
+    n_poly = obs[PPTR].shape[0] - 1
+    for i in range(lo, hi):
+        row = i - lo
+        for a in range(d):
+            rel[a] = P[i, a] - goals[row, a]
+            acc[a] = 0.0
+        safe = max(norm(rel), RHO_G_FLOOR)
+        if culled:  # the 3^d cells around the point, ascending (the order of the numpy sums)
+            cell[:] = 0
+            cell_of(P, i, origin, grid_on[0], cell)
+            count = gather(dims, start, items, cell, -1, buf)
+            sort_small(buf, count)
+        else:
+            count = mc + bc.shape[0]
+            for j in range(count):
+                buf[j] = j
+        u_rep = 0.0
+        best = np.inf
+        for e in range(count):
             j = buf[e]
-            r_obs = convex_rho(P, i, j, cc, cr, bc, bh)
+            r_obs = circle_rho(P, i, cc, cr, j) if j < mc else box_rho(P, i, bc, bh, j - mc)
             best = min(best, r_obs)
             if r_obs < rho0:
-                potential += _elements(P, i, obs, j, r_obs, safe, rel, fp, planner, work, rep)
-    for p in range(obs[PPTR].shape[0] - 1):
-        r_obs = poly_rho(P, i, obs, p)
-        best = min(best, r_obs)
-        if r_obs < rho0:
-            potential += _elements(P, i, obs, mc + mb + p, r_obs, safe, rel, fp, planner, work,
-                                   rep)  # fmt: skip
-    if best >= rho0 and obs[GRID][2] != 0.0:  # none within rho0: the nearest is farther
-        best = clearance(P, i, obs, cell, buf)
-    return best, potential
+                if j < mc:
+                    circle_normal(P, i, cc, j, normal)
+                else:
+                    box_normal(P, i, bc, bh, j - mc, normal)
+                away, toward, u = _weights(r_obs, safe, k_rep, rho0, b, planner)
+                for a in range(d):
+                    acc[a] += away * normal[a] + toward * (rel[a] / safe)
+                u_rep += u
+        for p in range(n_poly):
+            r_obs = poly_rho(P, i, obs, p)
+            best = min(best, r_obs)
+            if r_obs < rho0:
+                u_rep += _polygon_elements(P, i, obs, p, r_obs, safe, rel, fp, planner, work,
+                                           acc)  # fmt: skip
+        if best >= rho0 and culled:  # none within rho0: the nearest is farther
+            best = clearance(P, i, obs, cell, buf)
+        for a in range(d):
+            rep[row, a] = acc[a]
+        clear[row] = best
+        potential[row] = u_rep
+
+
+@jit
+def repulsion_at(P, i, goal, obs, fp, planner, cell, buf, work, rep):
+    """:func:`repulsions` at the one point ``P[i]`` with target ``goal``, into ``rep``;
+    returns the point's clearance and the repulsive potential."""
+    d = P.shape[1]
+    out = work[3]
+    repulsions(P, i, i + 1, goal.reshape(1, d), obs, fp, planner, cell, buf, work, out[0:1],
+               out[1:2], rep.reshape(1, d))  # fmt: skip
+    return out[0], out[1]
 
 
 @inline
@@ -190,22 +231,23 @@ def _field_rows(lo, hi, X, Y, goals, lap, keep, cut, obs, buf, fp, ip, h, tau,
     d = X.shape[1]
     lap_ptr, lap_idx, lap_val = lap
     planner = ip[PLANNER]
-    rep = np.zeros(d)
     work = scratch(d)
     cell = np.zeros(3, dtype=np.int64)
+    potential = np.empty(hi - lo)
+    repulsions(X, lo, hi, goals[lo:hi], obs, fp, planner, cell, buf, work, clearance_out[lo:hi],
+               potential, rep_out[lo:hi])  # fmt: skip
+    rel = work[0]
     for i in range(lo, hi):
-        best, _ = repulsion_at(X, i, goals[i], obs, fp, planner, cell, buf, work, rep)
-        clearance_out[i] = best
-        in_zone[i] = best < fp[RHO0]
-        rel = work[0]
+        in_zone[i] = clearance_out[i] < fp[RHO0]
+        for a in range(d):
+            rel[a] = X[i, a] - goals[i, a]
         k, c = gain(in_zone[i], norm(rel), h[i], tau[i], fp, ip)
         for a in range(d):
             pull = 0.0
             if planner == 1:
                 pull = consensus(Y, i, a, lap_ptr, lap_idx, lap_val, keep, cut)
             att[i, a] = -k * rel[a] - c * pull
-            rep_out[i, a] = rep[a]
-            force[i, a] = att[i, a] + rep[a]
+            force[i, a] = att[i, a] + rep_out[i, a]
 
 
 @inline

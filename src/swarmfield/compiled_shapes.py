@@ -80,9 +80,12 @@ def jit(fn: Callable) -> Callable:
 
 
 def inline(fn: Callable) -> Callable:
-    """:func:`jit`, inlined into every caller by numba itself: for small functions called in
-    the innermost loops with the obstacle tuple, whose passing would cost more than their
-    work (the tuple's arrays travel as about a hundred scalar arguments)."""
+    """:func:`jit`, inlined into every caller by numba itself (``inline="always"``). For
+    small functions of scalars, or those called a few times a step: numba's inlining binds
+    every array argument (and every array taken from a tuple argument) to a new variable,
+    with a reference count update, an atomic operation, on each call. In a loop over
+    obstacles that cost more than the arithmetic (measured: 1.8x on the field at
+    n = m = 1,000); there, plain :func:`jit` calls and flat loops are used."""
     if numba is None:
         return fn
     return numba.njit(cache=True, fastmath=False, nogil=True, inline="always")(fn)
@@ -130,7 +133,7 @@ def box_rho(P, i, bc, bh, j):
     return np.sqrt(out) + min(most, 0.0)
 
 
-@inline
+@jit
 def edge_gap(P, i, obs, e, gap):
     """``P[i]`` minus its foot on polygon edge ``e`` into ``gap``; the squared distance (as
     :meth:`Polygon._edge_gaps`)."""
@@ -186,7 +189,7 @@ def poly_rho(P, i, obs, p):
 
 
 @jit
-def _circle_normal(P, i, cc, j, normal):
+def circle_normal(P, i, cc, j, normal):
     """``grad rho`` of circle ``j`` at ``P[i]`` into ``normal`` (as :meth:`Circles.normal`)."""
     gap = _centre_gap(P, i, cc, j)
     for a in range(P.shape[1]):
@@ -194,7 +197,7 @@ def _circle_normal(P, i, cc, j, normal):
 
 
 @jit
-def _box_normal(P, i, bc, bh, j, normal):
+def box_normal(P, i, bc, bh, j, normal):
     """``grad rho`` of box ``j`` at ``P[i]`` into ``normal`` (as :meth:`Boxes.normal`)."""
     d = P.shape[1]
     s = 0.0
@@ -216,7 +219,7 @@ def _box_normal(P, i, bc, bh, j, normal):
 
 
 @jit
-def _poly_normal(P, i, obs, p, normal):
+def poly_normal(P, i, obs, p, normal):
     """``grad rho`` of polygon ``p`` at ``P[i]`` into ``normal`` (as :meth:`Polygon.normal`)."""
     gap = np.empty(2)
     d2, _ = _poly_nearest(P, i, obs, p, gap)
@@ -233,11 +236,11 @@ def normal_of(P, i, obs, j, normal):
     """``grad rho`` of obstacle ``j`` at ``P[i]`` into ``normal``."""
     mc, mb = obs[CR].shape[0], obs[BC].shape[0]
     if j < mc:
-        _circle_normal(P, i, obs[CC], j, normal)
+        circle_normal(P, i, obs[CC], j, normal)
     elif j < mc + mb:
-        _box_normal(P, i, obs[BC], obs[BH], j - mc, normal)
+        box_normal(P, i, obs[BC], obs[BH], j - mc, normal)
     else:
-        _poly_normal(P, i, obs, j - mc - mb, normal)
+        poly_normal(P, i, obs, j - mc - mb, normal)
 
 
 @inline
@@ -247,7 +250,7 @@ def n_obstacles(obs):
 
 
 @jit
-def _cell(P, i, origin, h, c):
+def cell_of(P, i, origin, h, c):
     """The grid cell of ``P[i]`` into ``c`` (three coordinates, unclamped; the third stays 0
     in 2D)."""
     for a in range(P.shape[1]):
@@ -255,7 +258,7 @@ def _cell(P, i, origin, h, c):
 
 
 @jit
-def _gather(dims, start, items, c, ring, buf):
+def gather(dims, start, items, c, ring, buf):
     """Obstacles of the grid cells at Chebyshev distance ``ring`` from cell ``c`` (``ring``
     0: the cell itself; -1: the 3^d cells around it), into ``buf``; how many."""
     reach = 1 if ring < 0 else ring
@@ -273,7 +276,7 @@ def _gather(dims, start, items, c, ring, buf):
 
 
 @jit
-def _sort_small(buf, count):
+def sort_small(buf, count):
     """Insertion sort of ``buf[:count]`` in place (a few candidates; no allocation)."""
     for e in range(1, count):
         v = buf[e]
@@ -282,25 +285,6 @@ def _sort_small(buf, count):
             buf[f + 1] = buf[f]
             f -= 1
         buf[f + 1] = v
-
-
-@inline
-def candidates(P, i, obs, cell, buf):
-    """The circles and boxes that may lie within ``rho0`` of ``P[i]``, ascending, into
-    ``buf``, from the 3^d grid cells around it (the grid holds only those; polygons are
-    measured apart); how many."""
-    cell[:] = 0
-    _cell(P, i, obs[ORIGIN], obs[GRID][0], cell)
-    count = _gather(obs[DIMS], obs[START], obs[ITEMS], cell, -1, buf)
-    _sort_small(buf, count)  # the order of the numpy sums
-    return count
-
-
-@inline
-def convex_rho(P, i, j, cc, cr, bc, bh):
-    """Signed distance of ``P[i]`` to circle ``j`` or, past the circles, box ``j - mc``."""
-    mc = cr.shape[0]
-    return circle_rho(P, i, cc, cr, j) if j < mc else box_rho(P, i, bc, bh, j - mc)
 
 
 @jit
@@ -313,13 +297,14 @@ def clearance(P, i, obs, c, buf):
     origin, dims, start, items, grid_on = obs[ORIGIN], obs[DIMS], obs[START], obs[ITEMS], obs[GRID]
     h, r_max, on = grid_on[0], grid_on[1], grid_on[2]
     cc, cr, bc, bh = obs[CC], obs[CR], obs[BC], obs[BH]
+    mc = cr.shape[0]
     best = np.inf
     for p in range(obs[PPTR].shape[0] - 1):
         best = min(best, poly_rho(P, i, obs, p))
     c[:] = 0
     outside = False
     if on != 0.0:
-        _cell(P, i, origin, h, c)
+        cell_of(P, i, origin, h, c)
         for a in range(3):
             outside = outside or c[a] < 0 or c[a] >= dims[a]
     if on == 0.0 or outside:
@@ -330,8 +315,10 @@ def clearance(P, i, obs, c, buf):
         return best
     ring = 0
     while True:
-        for e in range(_gather(dims, start, items, c, ring, buf)):
-            best = min(best, convex_rho(P, i, buf[e], cc, cr, bc, bh))
+        for e in range(gather(dims, start, items, c, ring, buf)):
+            j = buf[e]
+            rho = circle_rho(P, i, cc, cr, j) if j < mc else box_rho(P, i, bc, bh, j - mc)
+            best = min(best, rho)
         covered = True
         for a in range(3):
             covered = covered and c[a] - ring <= 0 and c[a] + ring >= dims[a] - 1
@@ -349,7 +336,7 @@ def nearest(P, i, obs):
     mc, mb = cr.shape[0], bc.shape[0]
     best, which = np.inf, -1
     for j in range(mc + mb):
-        r = convex_rho(P, i, j, cc, cr, bc, bh)
+        r = circle_rho(P, i, cc, cr, j) if j < mc else box_rho(P, i, bc, bh, j - mc)
         if r < best:
             best, which = r, j
     for p in range(obs[PPTR].shape[0] - 1):

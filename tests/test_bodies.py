@@ -158,6 +158,26 @@ def test_recorded_motion_never_exceeds_the_vehicle_limits(limits):
         assert accel.max() <= 20.0 * (1 + 1e-9) and speed[0] == pytest.approx(0.0, abs=1e-2)
 
 
+def test_bench_rows_from_batches_are_the_runs_alone():
+    """``run_bench`` sends its runs in tasks of ``BATCH_RUNS`` through ``simulate_batch`` on
+    two worker processes; every row is the row of the same run alone, in order, a refused
+    world (index 5 with bodies of 0.15) included and a task left part-full."""
+    from swarmfield.traps import BATCH_RUNS, result_row, run_bench, spec_name, trap_world, validated
+
+    sets = ["uavs.radius=0.15", "sim.t_max=0.05"]
+    rows = list(run_bench(["sa-apf", "dsa-aapf"], 7, 0, jobs=2, sets=sets))
+    assert len(rows) == 14 and len(rows) % BATCH_RUNS
+    for k, row in enumerate(rows):
+        index, planner = k // 2, ("sa-apf", "dsa-aapf")[k % 2]
+        assert (row["index"], row["planner"]) == (index, planner)
+        spec, data = trap_world(0, index)
+        alone = validated(data, [*sets, f"planner.name={planner}"], spec_name(spec))
+        expected = alone if isinstance(alone, dict) else result_row(simulate(alone))
+        expected.pop("wall_time_s", None)  # the one figure that is not the run's
+        assert {key: row[key] for key in expected} == expected
+    assert [r["index"] for r in rows if r["status"] == "refused"] == [5, 5]
+
+
 def test_a_world_the_overrides_refuse_is_a_row_not_the_end_of_a_batch(tmp_path):
     import pyarrow.parquet as pq
 

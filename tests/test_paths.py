@@ -81,3 +81,44 @@ def test_no_path_ratio_in_3d_or_without_reaching_the_goal():
     short = simulate(make(sim={"dt": 1e-4, "t_max": 0.05, "tol": 0.01}))
     assert not short.reached and short.summary()["path_ratio"] is None
     assert "not reached" in short.summary()["path_ratio_note"]
+
+
+def full_graph_paths(world: World, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """The reference: every pair of convex corners (and every end point to every corner)
+    tested for sight, one segment at a time, and Dijkstra by scipy on the full graph."""
+    import shapely
+    from scipy.sparse import lil_array
+    from scipy.sparse.csgraph import dijkstra
+    from shapely.ops import unary_union
+
+    from swarmfield.paths import _GRAZE, PATH_MARGIN, _convex_corners
+
+    margin = min(PATH_MARGIN, 0.5 * world.clearance(np.vstack([starts, ends])).min())
+    merged = unary_union([o for s in world.shapes for o in s.outlines(margin)])
+    core = merged.buffer(-_GRAZE)
+    corners = _convex_corners(merged)[0]
+    out = []
+    for start, end in zip(starts, ends, strict=True):
+        nodes = np.vstack([corners, start, end])
+        graph = lil_array((len(nodes), len(nodes)))
+        for a in range(len(nodes)):
+            for b in range(a + 1, len(nodes)):
+                if not core.intersects(shapely.LineString([nodes[a], nodes[b]])):
+                    graph[a, b] = graph[b, a] = np.linalg.norm(nodes[a] - nodes[b])
+        out.append(dijkstra(graph.tocsr(), indices=len(nodes) - 2)[len(nodes) - 1])
+    return np.array(out)
+
+
+@pytest.mark.parametrize(("family", "index"), [("traps", 3), ("traps", 7), ("forest", 0)])
+def test_tangent_edges_give_the_full_visibility_graph_paths(family, index):
+    """Only edges tangent at their corners are tested for sight (the reduced visibility
+    graph); the lengths equal those of the full graph, built one segment at a time."""
+    from swarmfield.scenario import scenario_from_dict
+    from swarmfield.worlds import generate
+
+    sc = scenario_from_dict(generate(family, 0, index, {"uavs": 2}))
+    f = sc.formation_model
+    ends = f.goal - f.offsets
+    got = shortest_paths(sc.static_world, sc.start, ends)
+    np.testing.assert_allclose(got, full_graph_paths(sc.static_world, sc.start, ends), rtol=1e-12)
+    assert np.all(np.isfinite(got)) and np.all(got >= np.linalg.norm(ends - sc.start, axis=1))

@@ -20,7 +20,7 @@ from swarmfield.errors import OutputError, SwarmfieldError, SweepError
 from swarmfield.reproduce import run_experiment
 from swarmfield.scenario import apply_overrides, scenario_from_dict
 from swarmfield.simulate import simulate
-from swarmfield.traps import run_row, trap_world
+from swarmfield.traps import result_row, trap_world, validated
 from swarmfield.worlds import generate
 from swarmfield.yamlio import dump_yaml
 
@@ -227,7 +227,7 @@ def test_families_and_scenario_planner_columns(tmp_path):
     shapes = [(r["family.density"], r["family.shape"]) for r in rows]
     assert shapes == [(0.5, "line"), (0.5, "ring"), (1.0, "line"), (1.0, "ring")]
     world = generate("forest", 0, 0, {"uavs": 3, "density": 1.0, "shape": "ring"})
-    single = run_row(world, ["sim.t_max=0.2", "seed=0"], "forest")
+    single = result_row(simulate(validated(world, ["sim.t_max=0.2", "seed=0"], "forest")))
     assert rows[3]["t_end"] == single["t_end"] and rows[3]["steps"] == single["steps"]
 
 

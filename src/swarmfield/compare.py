@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from swarmfield.reproduce import scenario_path
-from swarmfield.traps import run_pool, run_row, trap_world
+from swarmfield.traps import Prepared, run_batches, trap_world, validated
 from swarmfield.yamlio import read_yaml
 
 #: The shipped worlds, by name (``scenarios/example-NAME.yaml``); the traps come after them.
@@ -49,23 +49,24 @@ def world_data(world: str, index: int, seed: int) -> tuple[str, dict[str, Any]]:
     return f"example-{world}", read_yaml(scenario_path(f"example-{world}.yaml"))
 
 
-def _run_one(job: tuple[str, int, int, str]) -> dict[str, Any]:
+def _prepare_one(job: tuple[str, int, int, str]) -> Prepared:
     world, index, seed, variant = job
     name, data = world_data(world, index, seed)
     sets = [*TRAP_SETTINGS] if world == "traps" else []
-    row = run_row(data, [*sets, *VARIANTS[variant]], name)
-    return {"world": world, "index": index, "seed": seed, "variant": variant, **row}
+    head = {"world": world, "index": index, "seed": seed, "variant": variant}
+    return head, validated(data, [*sets, *VARIANTS[variant]], name)
 
 
 def run_compare(
     traps: int, seed: int = 0, jobs: int | None = None, variants: list[str] | None = None
 ) -> Iterator[dict[str, Any]]:
     """Every variant on the shipped worlds and on ``traps`` trap worlds of ``seed``; yields one
-    row per run (:func:`swarmfield.traps.run_row` figures plus world, index and variant)."""
+    row per run (world, index and variant, then :func:`swarmfield.traps.batch_rows`'
+    figures)."""
     names = list(VARIANTS) if variants is None else variants
     work = [(w, 0, seed, v) for w in SHIPPED for v in names]
     work += [("traps", i, seed, v) for i in range(traps) for v in names]
-    yield from run_pool(_run_one, work, jobs)
+    yield from run_batches(_prepare_one, work, jobs)
 
 
 def markdown_table(summary: list[dict[str, Any]]) -> str:

@@ -41,8 +41,7 @@ from pydantic import Field, ValidationError, model_validator
 from swarmfield.errors import OutputError, ScenarioError, SweepError, missing_extra
 from swarmfield.outdir import MARKER, check_target, staged, write_file
 from swarmfield.scenario import Section, parse_assignments, set_values, validation_message
-from swarmfield.simulate import simulate_batch
-from swarmfield.traps import FIGURE_TYPES, arrow_type, result_row, validated
+from swarmfield.traps import FIGURE_TYPES, arrow_type, batch_rows, validated
 from swarmfield.worlds import FAMILIES, family_params, generate
 from swarmfield.yamlio import dump_yaml, read_yaml
 
@@ -350,15 +349,8 @@ def run_batch(sweep: Sweep, runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The rows of a batch of runs, in order (the unit of work shipped to a worker): each
     run's identity and parameters, then every figure of :func:`swarmfield.traps.result_row`
     (``refused`` with the reason where the parameters make the scenario invalid; without
-    ``planners`` the planner is the scenario's own). The valid scenarios go through
-    :func:`swarmfield.simulate.simulate_batch` together."""
-    prepared = [_prepared(sweep, run) for run in runs]
-    scenarios = [sc for _, sc in prepared if not isinstance(sc, dict)]
-    results = iter(simulate_batch(scenarios))
-    return [
-        {**run, **(sc if isinstance(sc, dict) else result_row(next(results)))}
-        for run, sc in prepared
-    ]
+    ``planners`` the planner is the scenario's own), by :func:`swarmfield.traps.batch_rows`."""
+    return batch_rows([_prepared(sweep, run) for run in runs])
 
 
 def check(sweep: Sweep) -> None:

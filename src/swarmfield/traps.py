@@ -14,6 +14,7 @@ import os
 import signal
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,7 @@ import numpy as np
 from swarmfield.errors import ScenarioError
 from swarmfield.result import Result
 from swarmfield.scenario import Scenario, apply_overrides, scenario_from_dict
-from swarmfield.simulate import simulate
+from swarmfield.simulate import simulate_batch
 
 CONSTRUCTIONS = ("circles", "rectangles", "polygon")
 OPENINGS = {"left": 0.0, "down": 90.0, "right": 180.0, "up": 270.0}
@@ -174,13 +175,20 @@ def trap_world(seed: int, index: int, n_uavs: int = 5) -> tuple[TrapSpec, dict[s
         return spec, data
 
 
-def _run_one(job: tuple[int, int, int, str, tuple[str, ...]]) -> dict[str, Any]:
-    """One run's row; a world the overrides make invalid (a body radius larger than a start's
-    clearance, say) is a row with status ``refused`` and the reason, not the end of a batch."""
+#: Runs per task of a worker process: a task's runs go through one :func:`simulate_batch`.
+BATCH_RUNS = 10
+
+Prepared = tuple[dict[str, Any], Scenario | dict[str, Any]]
+
+
+def _prepare_one(job: tuple[int, int, int, str, tuple[str, ...]]) -> Prepared:
+    """One run's head (world spec, seed, planner) and its scenario; a world the overrides
+    make invalid (a body radius larger than a start's clearance, say) gives the row of a
+    refused run, not the end of a batch."""
     seed, index, n_uavs, planner, sets = job
     spec, data = trap_world(seed, index, n_uavs)
     head = {**asdict(spec), "seed": seed, "planner": planner}
-    return {**head, **run_row(data, [*sets, f"planner.name={planner}"], spec_name(spec))}
+    return head, validated(data, [*sets, f"planner.name={planner}"], spec_name(spec))
 
 
 def validated(data: dict[str, Any], overrides: list[str], source: str) -> Scenario | dict[str, Any]:
@@ -193,11 +201,34 @@ def validated(data: dict[str, Any], overrides: list[str], source: str) -> Scenar
         return {"status": "refused", "reached": False, "refused": str(err)}
 
 
-def run_row(data: dict[str, Any], overrides: list[str], source: str) -> dict[str, Any]:
-    """The summary figures of one run of ``data`` with ``overrides`` (a row of a benchmark
-    table), or a row with status ``refused`` and the reason when they make it invalid."""
-    scenario = validated(data, overrides, source)
-    return scenario if isinstance(scenario, dict) else result_row(simulate(scenario))
+def batch_rows(prepared: list[Prepared]) -> list[dict[str, Any]]:
+    """The rows of prepared runs, in order: each head, then the figures of
+    :func:`result_row` (or the row of a refused run). The scenarios go through one
+    :func:`simulate_batch`."""
+    scenarios = [sc for _, sc in prepared if not isinstance(sc, dict)]
+    results = iter(simulate_batch(scenarios))
+    return [
+        {**head, **(sc if isinstance(sc, dict) else result_row(next(results)))}
+        for head, sc in prepared
+    ]
+
+
+def run_batches(
+    prepare: Callable[[Any], Prepared], work: list[Any], jobs: int | None = None
+) -> Iterator[dict[str, Any]]:
+    """The rows of ``work`` in order, ``prepare`` making each job's run, in tasks of
+    :data:`BATCH_RUNS` runs over :func:`run_pool`'s workers (each task one batch)."""
+    tasks = [work[k : k + BATCH_RUNS] for k in range(0, len(work), BATCH_RUNS)]
+    for rows in run_pool(partial(_task_rows, prepare), tasks, jobs):
+        yield from rows
+
+
+def _task_rows(prepare: Callable[[Any], Prepared], task: list[Any]) -> list[dict[str, Any]]:
+    """A worker's task; the workers are the parallelism, so its batch keeps to one thread."""
+    from swarmfield.compiled import one_thread
+
+    with one_thread():
+        return batch_rows([prepare(job) for job in task])
 
 
 def result_row(result: Result) -> dict[str, Any]:
@@ -237,11 +268,11 @@ def run_bench(
     """Run every planner on trap worlds ``0 .. count-1`` of ``seed``; yields one row per run.
 
     ``sets`` are ``key.path=value`` overrides applied to every world (e.g. ``sim.dt=1e-4``);
-    runs go through :func:`run_pool`.
+    runs go through :func:`run_batches`.
     """
     extra = tuple(sets or ())
     work = [(seed, i, n_uavs, p, extra) for i in range(count) for p in planners]
-    yield from run_pool(_run_one, work, jobs)
+    yield from run_batches(_prepare_one, work, jobs)
 
 
 def run_pool(
@@ -332,7 +363,7 @@ SUMMARY_FIGURES = {
     "wall_time_s": "double",
     "engine": "string",
 }
-#: The column types of a row of :func:`run_row`: fixed, so every flush of a table has the same
+#: The column types of a row of :func:`batch_rows`: fixed, so every flush of a table has the same
 #: schema whatever row comes first (a refused world's row has nulls for every figure).
 FIGURE_TYPES = {
     "refused": "string",

@@ -34,7 +34,24 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from swarmfield import compiled_escape as esc
-from swarmfield.compiled_fields import control_row, field, limit, targets
+from swarmfield.compiled_fields import (
+    ALPHA,
+    CHUNKS,
+    DT,
+    LIMIT_A,
+    LIMIT_V,
+    MAX_STEP,
+    MAX_STEPS,
+    MIN_CLEAR,
+    PLANNER,
+    RECORD_EVERY,
+    STOP_ON_HIT,
+    TOL,
+    control_row,
+    field,
+    limit,
+    targets,
+)
 from swarmfield.compiled_shapes import clearance as point_clearance
 from swarmfield.compiled_shapes import crossed as segment_crossed
 from swarmfield.compiled_shapes import jit, n_obstacles, norm, obstacle_arrays
@@ -182,8 +199,9 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     details, whether smoothing and bodies have a past, and 1 when the run paused for room
     for more escape events; ``reals``: smallest clearance, the deviation at the stop."""
     n, d = X.shape
-    dt, tol, alpha, max_step, min_clear = fp[5], fp[6], fp[7], fp[8], fp[9]
-    max_steps, record_every, stop_on_hit, limit_v, limit_a = ip[5], ip[6], ip[7], ip[8], ip[9]
+    dt, tol, alpha, max_step, min_clear = fp[DT], fp[TOL], fp[ALPHA], fp[MAX_STEP], fp[MIN_CLEAR]
+    max_steps, record_every, stop_on_hit = ip[MAX_STEPS], ip[RECORD_EVERY], ip[STOP_ON_HIT]
+    limit_v, limit_a = ip[LIMIT_V], ip[LIMIT_A]
     reach = 2.0 * radii.max() if n > 0 else 0.0
     goals = np.empty((n, d))
     clearance = np.empty(n)
@@ -193,7 +211,7 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     resultant = np.empty((n, d))
     u = np.empty((n, d))
     n_obst = n_obstacles(obs)
-    bufs = np.empty((ip[11], max(n_obst, 1)), dtype=np.int64)
+    bufs = np.empty((ip[CHUNKS], max(n_obst, 1)), dtype=np.int64)
     buf = bufs[0]
     cell = np.zeros(3, dtype=np.int64)
     level = min_clear + radii
@@ -211,7 +229,7 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
         cut = escape and esc.suspended(X, es, eip, lap, obs, keep, cell, buf)
         field(X, offsets, lap, keep, cut, obs, bufs, fp, ip, h, tau, goals, clearance, in_zone,
               att, rep, resultant)  # fmt: skip
-        if ip[0] == 1:  # eq. 17, restarted for a UAV whose escape has ended
+        if ip[PLANNER] == 1:  # eq. 17, restarted for a UAV whose escape has ended
             if counters[7] == 0:
                 smoothed[:] = resultant
                 counters[7] = 1

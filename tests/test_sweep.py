@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import time
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -231,6 +232,14 @@ def test_families_and_scenario_planner_columns(tmp_path):
     assert rows[3]["t_end"] == single["t_end"] and rows[3]["steps"] == single["steps"]
 
 
+def until(condition, seconds=60.0):
+    """Wait for ``condition()`` to hold, failing the test after ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while not condition():
+        assert time.monotonic() < deadline, "timed out waiting for the cluster"
+        time.sleep(0.01)
+
+
 def test_dask_cluster_losing_a_worker_gives_the_serial_rows(tmp_path):
     distributed = pytest.importorskip("distributed")
     data = {
@@ -247,19 +256,31 @@ def test_dask_cluster_losing_a_worker_gives_the_serial_rows(tmp_path):
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
-        pids = list(client.run(os.getpid).values())
+        pids = client.run(os.getpid)
         killed = []
 
+        def held(dask_scheduler):  # worker address of every finished batch's rows
+            return [
+                w.address for t in dask_scheduler.tasks.values()
+                if str(t.key).startswith("run_batch") and t.state == "memory" for w in t.who_has
+            ]  # fmt: skip
+
         def kill_one(state):
-            if state.done > 0 and not killed:  # after the first batch
-                os.kill(pids[0], signal.SIGKILL)
+            """After the first batch's rows, once every batch has finished, kill the worker
+            holding most of the rows not yet gathered: the sweep must wait for them again."""
+            if state.done > 0 and not killed:
+                until(lambda: len(client.run_on_scheduler(held)) == 6)
+                where = client.run_on_scheduler(held)
+                worker = max(set(where), key=where.count)
+                os.kill(pids[worker], signal.SIGKILL)
                 killed.append(state.done)
+                until(lambda: worker not in client.scheduler_info()["workers"])  # loss known
 
         sw.run_sweep(
             study, tmp_path / "dask", executor="dask", scheduler=cluster.scheduler_address,
             progress=kill_one,
         )  # fmt: skip
-    assert killed and 0 < killed[0] < 6
+    assert killed == [1]
     dask = sw.read_runs(tmp_path / "dask")
     assert dask.column("run").to_pylist() == list(range(6))
     assert figures(dask) == figures(sw.read_runs(tmp_path / "serial"))

@@ -658,5 +658,8 @@ def _dask_results(
         return
     [shared] = client.scatter([sweep], broadcast=True)
     futures = [client.submit(run_batch, shared, b, pure=False) for b in work]
-    for future in as_completed(futures):
+    # On this client's own loop: by default ``as_completed`` waits on the process's default
+    # client's loop (the user's own client, say), and a finished batch whose rows are lost
+    # with a worker then fails ``result()`` with "bound to a different event loop".
+    for future in as_completed(futures, loop=client.loop):
         yield future.result()

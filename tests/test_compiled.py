@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS
-from swarmfield import compiled
+from swarmfield import compiled, compiled_fields
 from swarmfield.errors import ScenarioError
+from swarmfield.fields.separation import pairs_within, separation
 from swarmfield.scenario import load_scenario, scenario_from_dict
 from swarmfield.simulate import simulate, simulate_numpy
 from swarmfield.traps import trap_world
@@ -52,7 +53,7 @@ CHAOTIC = {"example-3d-trap", "paper-4.3-bottom-open", "paper-4.3-left-open"}
 @pytest.mark.parametrize("planner", ["apf", "aapf"])
 @pytest.mark.parametrize("name", STILL)
 def test_every_still_shipped_scenario_runs_the_same(name, planner):
-    sets = [f"planner.name={planner}", "planner.separation=null", "sim.t_max=3"]
+    sets = [f"planner.name={planner}", "sim.t_max=3"]
     sc = load_scenario(SCENARIOS / f"{name}.yaml", sets)
     assert compiled.unsupported(sc) is None
     if planner == "aapf" and name in CHAOTIC:
@@ -84,6 +85,7 @@ OPTIONS = [
     ["uavs.radius=0.6"],  # bodies overlap: a pair collision stops the run
     ["uavs.radius=0.6", "sim.collision=record"],
     ["sim.record_every=7"],
+    ["uavs.radius=0.1", "planner.separation={radius: 0.5, gain: 1}"],
     ["sim.dt=0.02"],  # coarse: a step passes through an obstacle
     ["planner.k_att0=1e8", "sim.t_max=1"],  # blows up
 ]
@@ -93,6 +95,23 @@ OPTIONS = [
 @pytest.mark.parametrize("options", OPTIONS, ids=lambda o: ",".join(o))
 def test_every_option_runs_the_same(options, planner):
     assert_same_run(load_scenario(BASE, [f"planner.name={planner}", *options]))
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_the_separation_kernel_gives_numpys_forces(rng, d):
+    """Random bodies, three of them at one point (the golden-angle directions), more pairs
+    than the kernel's first room (it grows), and pairs beyond the radius."""
+    side = 5.0 if d == 2 else 2.5
+    X = rng.uniform(0, side, (300, d))
+    X[9] = X[7] = X[5]
+    X[0] = side + 0.6  # alone: farther from the rest than the radius plus two body radii
+    radii = rng.uniform(0, 0.1, 300)
+    fast = np.full_like(X, np.nan)
+    compiled_fields.separation(X, radii, 0.5, 2.0, fast)
+    spec = separation(X, radii, 0.5, 2.0)
+    assert len(pairs_within(X, 0.5)[0]) > 4 * 300 and np.abs(spec[5]).max() > 1e15
+    assert not fast[0].any() and not spec[0].any()
+    np.testing.assert_allclose(fast, spec, rtol=1e-12, atol=0)
 
 
 def test_stops_of_every_kind_are_exercised():
@@ -150,7 +169,6 @@ def test_auto_picks_the_compiled_engine_only_where_it_can():
 @pytest.mark.parametrize(
     ("name", "sets", "reason"),
     [
-        ("example-open.yaml", [], "planner.separation is not compiled"),
         ("paper-4.1-group1.yaml", ["planner.name=orca", "uavs.v_max=5"], "orca is not compiled"),
         ("example-moving.yaml", ["planner.name=aapf", "planner.separation=null"], "moves"),
     ],
@@ -177,7 +195,7 @@ def test_grid_culled_runs_equal_the_numpy_runs(scenario, monkeypatch):
 
     monkeypatch.setattr(geometry, "DENSE_PAIRS", 0)
     name, sets = scenario
-    sc = load_scenario(SCENARIOS / f"{name}.yaml", [*sets, "planner.separation=null"])
+    sc = load_scenario(SCENARIOS / f"{name}.yaml", sets)
     assert compiled.obstacle_arrays(sc)[10][2] == 1.0  # the grid is in use
     assert_same_run(sc)
 
@@ -253,11 +271,11 @@ def _batch_scenarios():
     out = []
     for name in STILL:
         for planner in ("apf", "aapf"):
-            sets = [f"planner.name={planner}", "planner.separation=null", "sim.t_max=0.3"]
+            sets = [f"planner.name={planner}", "sim.t_max=0.3"]
             out.append(load_scenario(SCENARIOS / f"{name}.yaml", sets))
     for index, uavs in enumerate((3, 5, 8, 12)):
         data = generate("forest", 1, index, {"uavs": uavs, "density": 2})
-        data["planner"].update(name="aapf", separation=None)
+        data["planner"]["name"] = "aapf"
         data["sim"]["t_max"] = 2.0
         out.append(scenario_from_dict(data))
     return out
@@ -294,10 +312,10 @@ def test_simulate_batch_mixes_engines_in_input_order():
 
     names = ["paper-4.1-group1", "example-moving", "example-open"]
     scenarios = [load_scenario(SCENARIOS / f"{n}.yaml", ["sim.t_max=0.05"]) for n in names]
-    assert [compiled.chosen(sc) for sc in scenarios] == [True, False, False]
+    assert [compiled.chosen(sc) for sc in scenarios] == [True, False, True]
     told: list[int] = []
     results = simulate_batch(scenarios, on_result=lambda i, r: told.append(i))
-    assert sorted(told) == [0, 1, 2] and told[0] == 0  # the compiled batch first
+    assert sorted(told) == [0, 1, 2] and told[-1] == 1  # the compiled batch first
     for sc, got in zip(scenarios, results, strict=True):
         _identical(got, simulate(sc)) if got.engine == "numpy" else _identical(
             got, compiled.simulate_compiled(sc)
@@ -306,8 +324,8 @@ def test_simulate_batch_mixes_engines_in_input_order():
 
 
 def test_a_batch_refuses_what_the_engine_does_not_compile():
-    sc = load_scenario(SCENARIOS / "example-open.yaml")
-    with pytest.raises(ScenarioError, match="separation is not compiled"):
+    sc = load_scenario(SCENARIOS / "example-moving.yaml")
+    with pytest.raises(ScenarioError, match=r"obstacles\[0\] moves"):
         compiled.simulate_batch([sc])
 
 
@@ -322,4 +340,3 @@ def test_ctrl_c_stops_a_batch_at_its_next_pause(monkeypatch):
 
     with pytest.raises(KeyboardInterrupt):
         compiled.simulate_batch(scenarios, progress=interrupt)
-

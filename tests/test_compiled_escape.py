@@ -87,6 +87,7 @@ ESCAPE_OPTIONS = [
     ["planner.polygon_field=nearest"],
     ["planner.adaptive_gain=both", "uavs.v_max=40", "uavs.a_max=4000"],
     ["sim.min_clearance=null", "sim.max_step=null", "sim.record_every=5"],
+    ["planner.separation={radius: 0.6, gain: 2}"],  # 4.3's coincident starts: golden angles
 ]
 
 

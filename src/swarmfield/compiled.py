@@ -11,8 +11,8 @@ hold every shipped scenario it covers and seeded trap worlds to 1e-9). Compiled 
 per-call overhead, which is where a five-UAV step's time goes in numpy.
 
 What it covers is :func:`unsupported`'s complement: every field planner (``apf``, ``aapf``,
-``sa-apf``, ``dsa-aapf``, every escape option) among still circles, spheres, boxes and
-polygons. UAV-UAV separation and moving obstacles run in numpy; ``sim.engine: auto`` picks this
+``sa-apf``, ``dsa-aapf``, every escape option, UAV-UAV separation) among still circles,
+spheres, boxes and polygons. Moving obstacles run in numpy; ``sim.engine: auto`` picks this
 engine whenever it can. Compiled functions are cached on disk (numba ``cache=True``), so only
 the first process after an install pays the compilation (``benchmarks/scale.py`` measures
 both). From :data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads;
@@ -45,11 +45,16 @@ from swarmfield.compiled_fields import (
     MIN_CLEAR,
     PLANNER,
     RECORD_EVERY,
+    SEP_GAIN,
+    SEP_RADIUS,
+    SEPARATION,
     STOP_ON_HIT,
     TOL,
     control_row,
     field,
     limit,
+    near_pairs,
+    separation,
     targets,
 )
 from swarmfield.compiled_shapes import clearance as point_clearance
@@ -96,8 +101,6 @@ def unsupported(scenario: Scenario) -> str | None:
     name = scenario.planner.name
     if name not in PLANNER_CODES:
         return f"planner {name} is not compiled (only {', '.join(PLANNER_CODES)})"
-    if scenario.planner.separation is not None:
-        return "planner.separation is not compiled"
     for k, o in enumerate(scenario.obstacles):
         if o.motion is not None:
             return f"obstacles[{k}] moves (not compiled)"
@@ -162,24 +165,18 @@ def _guard(x, dx, clear, level, obs, cell, buf):
 def _overlaps(X, radii, reach, before, X_before):
     """New body overlaps at ``X`` (pairs not overlapping at ``X_before``) and the first pair
     overlapping now, as in :class:`swarmfield.collisions.BodyContacts`."""
-    n = X.shape[0]
-    order = np.argsort(X[:, 0])
     new = 0
     first_i, first_j = -1, -1
-    for p in range(n):
-        i0 = order[p]
-        for q in range(p + 1, n):
-            j0 = order[q]
-            if X[j0, 0] - X[i0, 0] > reach:
-                break
-            i, j = min(i0, j0), max(i0, j0)
-            gap = norm(X[i] - X[j]) - radii[i] - radii[j]
-            if gap < 0:
-                if first_i < 0 or (i, j) < (first_i, first_j):
-                    first_i, first_j = i, j
-                was = before and norm(X_before[i] - X_before[j]) - radii[i] - radii[j] < 0
-                if not was:
-                    new += 1
+    first, second = near_pairs(X, reach)
+    for c in range(first.shape[0]):
+        i, j = first[c], second[c]
+        gap = norm(X[i] - X[j]) - radii[i] - radii[j]
+        if gap < 0:
+            if first_i < 0:  # the pairs come in lexicographic order
+                first_i, first_j = i, j
+            was = before and norm(X_before[i] - X_before[j]) - radii[i] - radii[j] < 0
+            if not was:
+                new += 1
     return new, first_i, first_j
 
 
@@ -210,6 +207,7 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     rep = np.empty((n, d))
     resultant = np.empty((n, d))
     u = np.empty((n, d))
+    others = np.zeros((n, d))
     n_obst = n_obstacles(obs)
     bufs = np.empty((ip[CHUNKS], max(n_obst, 1)), dtype=np.int64)
     buf = bufs[0]
@@ -229,6 +227,9 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
         cut = escape and esc.suspended(X, es, eip, lap, obs, keep, cell, buf)
         field(X, offsets, lap, keep, cut, obs, bufs, fp, ip, h, tau, goals, clearance, in_zone,
               att, rep, resultant)  # fmt: skip
+        if ip[SEPARATION]:
+            separation(X, radii, fp[SEP_RADIUS], fp[SEP_GAIN], others)
+            resultant += others
         if ip[PLANNER] == 1:  # eq. 17, restarted for a UAV whose escape has ended
             if counters[7] == 0:
                 smoothed[:] = resultant
@@ -243,7 +244,7 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
             smoothed[:] = resultant
         _control(smoothed, gamma, ip, u)
         if escape:
-            esc.update(k, X, goal, goals, in_zone, att, rep, u, es, efp, eip, starts,
+            esc.update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts,
                        field_args, gamma, cell, buf)  # fmt: skip
         for i in range(n):
             if limit_v:
@@ -395,6 +396,8 @@ def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
             p.alpha if aapf else 0.0,
             -1.0 if sim.max_step is None else sim.max_step,
             -1.0 if sim.min_clearance is None else sim.min_clearance,
+            0.0 if p.separation is None else p.separation.radius,
+            0.0 if p.separation is None else p.separation.gain,
         ]
     )
     max_steps = round(sim.t_max / sim.dt)
@@ -413,6 +416,7 @@ def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
             int(a_max is not None),
             PARALLEL_FROM if threads else np.iinfo(np.int64).max,
             CHUNKS_PER_THREAD * numba.get_num_threads() if threads else 1,
+            int(p.separation is not None),
         ],
         dtype=np.int64,
     )

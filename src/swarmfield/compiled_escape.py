@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from swarmfield.compiled_fields import control_row, own_field, potential, scratch
+from swarmfield.compiled_fields import SEPARATION, control_row, own_field, potential, scratch
 from swarmfield.compiled_shapes import jit, nearest, norm, normal_of, segment_clear
 from swarmfield.escape import FALLBACK_ROTATION_DEG, MAX_TRAIL, _sense_name
 
@@ -446,10 +446,11 @@ def _iterate(es, X, due, count, goal, field_args, efp, eip, cell, buf, work):
 
 
 @jit
-def update(k, X, goal, goals, in_zone, att, rep, u, es, efp, eip, starts, field_args, gamma,
-           cell, buf):  # fmt: skip
+def update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts, field_args,
+           gamma, cell, buf):  # fmt: skip
     """:meth:`Escape.update` at step ``k``: detection, starts and ends of escapes, the
-    annealing, and the escaping UAVs' velocities written into ``u``."""
+    annealing, and the escaping UAVs' velocities written into ``u``; ``others`` is the
+    separation force, which an escaping UAV keeps obeying."""
     offsets, _, obs, _, ip, _, _ = field_args
     n, d = X.shape
     work = scratch(d)
@@ -516,6 +517,8 @@ def update(k, X, goal, goals, in_zone, att, rep, u, es, efp, eip, starts, field_
             force = es[REALS][i, MAGNITUDE] * heading
             if eip[WITH_REPULSION]:
                 force = force + rep[i]
+            if ip[SEPARATION]:
+                force = force + others[i]
             control_row(force, gamma[i], ip, u[i])
 
 

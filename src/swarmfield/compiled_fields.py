@@ -3,8 +3,9 @@
 The same formulas as :mod:`swarmfield.fields` (the specification) in the same order: the
 classical repulsion (eq. 9) or the goal-scaled one (eqs. 14-16) and their potentials (eqs. 6
 and 12), the goal and consensus attraction (eq. 13, sign corrected) with its potential
-(eq. 11), the adaptive gain (eq. 18) and the Table 1 controllers (eq. 19). Integer and real
-parameters travel in two arrays, ``ip`` and ``fp`` (positions named below).
+(eq. 11), the adaptive gain (eq. 18), the Table 1 controllers (eq. 19) and the UAV-UAV
+separation of :mod:`swarmfield.fields.separation`. Integer and real parameters travel in two
+arrays, ``ip`` and ``fp`` (positions named below).
 """
 
 from __future__ import annotations
@@ -43,12 +44,14 @@ from swarmfield.compiled_shapes import (
 )
 from swarmfield.fields._pairs import RHO_FLOOR
 from swarmfield.fields.aapf import GAIN_DELTA, RHO_G_FLOOR
+from swarmfield.fields.separation import COINCIDENT, GOLDEN
 
 #: Positions in ``fp``.
-K_ATT0, K_REP, RHO0, B, RHO_G, DT, TOL, ALPHA, MAX_STEP, MIN_CLEAR = range(10)
+(K_ATT0, K_REP, RHO0, B, RHO_G, DT, TOL, ALPHA, MAX_STEP, MIN_CLEAR, SEP_RADIUS,
+ SEP_GAIN) = range(12)  # fmt: skip
 #: Positions in ``ip``.
 (PLANNER, GOAL_ONLY, S_CODE, PHI_CODE, DIRECTION, MAX_STEPS, RECORD_EVERY, STOP_ON_HIT,
- LIMIT_V, LIMIT_A, PARALLEL, CHUNKS) = range(12)  # fmt: skip
+ LIMIT_V, LIMIT_A, PARALLEL, CHUNKS, SEPARATION) = range(13)  # fmt: skip
 
 
 @inline
@@ -384,3 +387,63 @@ def limit(v, cap):
         scale = min(1.0, cap / size)
         for a in range(v.shape[0]):
             v[a] = v[a] * scale
+
+
+@jit
+def near_pairs(X, reach):
+    """Index pairs ``(i, j)``, ``i < j``, of the UAVs at ``X`` closer than ``reach`` in x (a
+    sweep over the UAVs sorted by x), in lexicographic order as two arrays."""
+    n = X.shape[0]
+    order = np.argsort(X[:, 0])
+    keys = np.empty(4 * n, dtype=np.int64)
+    count = 0
+    for p in range(n):
+        i0 = order[p]
+        for q in range(p + 1, n):
+            j0 = order[q]
+            if X[j0, 0] - X[i0, 0] > reach:
+                break
+            if count == keys.shape[0]:
+                keys = np.concatenate((keys, np.empty_like(keys)))
+            keys[count] = min(i0, j0) * n + max(i0, j0)
+            count += 1
+    keys = np.sort(keys[:count])
+    return keys // n, keys % n
+
+
+@jit
+def separation(X, radii, radius, gain, out):
+    """The separation forces (:func:`swarmfield.fields.separation.separation`) on the UAVs at
+    ``X`` into ``out``, over :func:`near_pairs` within ``radius`` plus twice the largest body
+    radius, summed in their lexicographic order as numpy's ``bincount`` sums them."""
+    n, d = X.shape
+    out[:] = 0.0
+    if n < 2:
+        return
+    first, second = near_pairs(X, radius + 2.0 * radii.max())
+    plus = np.zeros((n, d))
+    v = np.empty(d)
+    push = np.empty(d)
+    for c in range(first.shape[0]):
+        i, j = first[c], second[c]
+        for a in range(d):
+            v[a] = X[i, a] - X[j, a]
+        dist = norm(v)
+        s = max(dist - radii[i] - radii[j], RHO_FLOOR)
+        if not s < radius:
+            continue
+        coef = gain * (1.0 / s - 1.0 / radius) / (s * s)
+        if dist > COINCIDENT:
+            for a in range(d):
+                push[a] = coef * (v[a] / dist)
+        else:  # no direction between them: the golden-angle one of their indices
+            angle = 2.0 * np.pi * ((i * n + j) * GOLDEN % 1.0)
+            push[:] = 0.0
+            push[0] = coef * np.cos(angle)
+            push[1] = coef * np.sin(angle)
+        for a in range(d):
+            plus[i, a] += push[a]
+            out[j, a] += push[a]
+    for i in range(n):
+        for a in range(d):
+            out[i, a] = plus[i, a] - out[i, a]

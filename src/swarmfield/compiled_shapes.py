@@ -33,6 +33,7 @@ except ImportError:  # pragma: no cover - exercised where the extra is absent
 KERNEL_SOURCES = (
     "compiled.py", "compiled_shapes.py", "compiled_fields.py", "compiled_escape.py",
     "simulate.py", "escape.py", "geometry.py", "fields/_pairs.py", "fields/aapf.py",
+    "fields/separation.py",
 )  # fmt: skip
 
 

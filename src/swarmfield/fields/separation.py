@@ -22,15 +22,17 @@ from swarmfield.fields._pairs import RHO_FLOOR, sum_by_uav
 
 #: Below this centre distance two UAVs count as coincident (no direction between them).
 COINCIDENT = 1e-12
-_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 
 
 def pairs_within(X: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs ``(i, j)``, ``i < j``, of UAVs whose centres are at most ``cutoff`` apart."""
+    """Index pairs ``(i, j)``, ``i < j``, of UAVs whose centres are at most ``cutoff`` apart,
+    in lexicographic order (so the sums over them have one order, whatever the tree's)."""
     if X.shape[0] < 2 or cutoff <= 0:
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty
     pairs = cKDTree(X).query_pairs(cutoff, output_type="ndarray")
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
     return pairs[:, 0].astype(np.intp), pairs[:, 1].astype(np.intp)
 
 
@@ -42,7 +44,7 @@ def _directions(X: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray
     unit = np.divide(v, d[:, None], out=np.zeros_like(v), where=d[:, None] > COINCIDENT)
     same = d <= COINCIDENT
     if same.any():
-        angle = 2.0 * np.pi * ((i[same] * X.shape[0] + j[same]) * _GOLDEN % 1.0)
+        angle = 2.0 * np.pi * ((i[same] * X.shape[0] + j[same]) * GOLDEN % 1.0)
         unit[same] = 0.0
         unit[same, 0], unit[same, 1] = np.cos(angle), np.sin(angle)
     return unit, d

@@ -12,6 +12,7 @@ import pytest
 
 from conftest import SCENARIOS
 from swarmfield import compiled, compiled_fields
+from swarmfield.compiled_shapes import GRID_ON, GRIDF
 from swarmfield.errors import ScenarioError
 from swarmfield.fields.separation import pairs_within, separation
 from swarmfield.scenario import load_scenario, scenario_from_dict
@@ -196,7 +197,7 @@ def test_grid_culled_runs_equal_the_numpy_runs(scenario, monkeypatch):
     monkeypatch.setattr(geometry, "DENSE_PAIRS", 0)
     name, sets = scenario
     sc = load_scenario(SCENARIOS / f"{name}.yaml", sets)
-    assert compiled.obstacle_arrays(sc)[10][2] == 1.0  # the grid is in use
+    assert compiled.obstacle_arrays(sc)[GRIDF][GRID_ON] == 1.0  # the grid is in use
     assert_same_run(sc)
 
 

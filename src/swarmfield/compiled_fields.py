@@ -15,17 +15,14 @@ from collections.abc import Callable
 import numpy as np
 
 from swarmfield.compiled_shapes import (
-    BC,
-    BH,
-    CC,
-    CR,
-    DIMS,
-    GRID,
-    ITEMS,
-    ORIGIN,
+    BOX,
+    CIRC,
+    EDGE,
+    GRID_ON,
+    GRIDF,
+    GRIDI,
     PFIELD,
     PPTR,
-    START,
     box_normal,
     box_rho,
     cell_of,
@@ -86,22 +83,21 @@ def scratch(d):
 
 
 @jit
-def _polygon_elements(P, i, obs, p, r_obs, safe, rel, fp, planner, work, rep):
+def _polygon_elements(P, i, edge, ptr, nearest, p, r_obs, safe, rel, fp, planner, work, rep):
     """Polygon ``p``'s repulsion at ``P[i]`` (signed distance ``r_obs < rho0``) added into
-    ``rep``: one element at the nearest point with ``polygon_field: nearest``, else one for
-    each edge within ``rho0``; returns the potential."""
+    ``rep``: one element at the nearest point with ``polygon_field: nearest`` (``nearest``
+    1), else one for each edge within ``rho0``; returns the potential."""
     k_rep, rho0, b = fp[K_REP], fp[RHO0], fp[B]
     _, normal, gap, _, _ = work
-    if obs[PFIELD][0] == 1:
-        poly_normal(P, i, obs, p, normal)
+    if nearest == 1:
+        poly_normal(P, i, edge, ptr, p, normal)
         away, toward, u = _weights(r_obs, safe, k_rep, rho0, b, planner)
         _add(rep, away, normal, toward, rel, safe)
         return u
     sign = -1.0 if r_obs < 0 else 1.0
-    ptr = obs[PPTR]
     potential = 0.0
-    for edge in range(ptr[p], ptr[p + 1]):
-        d2 = edge_gap(P, i, obs, edge, gap)
+    for e in range(ptr[p], ptr[p + 1]):
+        d2 = edge_gap(P, i, edge, e, gap)
         if d2 < rho0**2:
             dist = np.sqrt(d2)
             for a in range(2):
@@ -128,11 +124,13 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
     d = P.shape[1]
     k_rep, rho0, b = fp[K_REP], fp[RHO0], fp[B]
     rel, normal, _, _, acc = work  # acc: the sum, local (not a row of rep) as it grows
-    cc, cr, bc, bh = obs[CC], obs[CR], obs[BC], obs[BH]
-    origin, dims, start, items, grid_on = obs[ORIGIN], obs[DIMS], obs[START], obs[ITEMS], obs[GRID]
-    culled = grid_on[2] != 0.0
-    mc = cr.shape[0]
-    n_poly = obs[PPTR].shape[0] - 1
+    circ, box, edge, ptr, gridf, gridi = (
+        obs[CIRC], obs[BOX], obs[EDGE], obs[PPTR], obs[GRIDF], obs[GRIDI]
+    )  # fmt: skip
+    nearest = obs[PFIELD][0]
+    culled = gridf[GRID_ON] != 0.0
+    mc = circ.shape[0]
+    n_poly = ptr.shape[0] - 1
     for i in range(lo, hi):
         row = i - lo
         for a in range(d):
@@ -141,34 +139,34 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
         safe = max(norm(rel), RHO_G_FLOOR)
         if culled:  # the 3^d cells around the point, ascending (the order of the numpy sums)
             cell[:] = 0
-            cell_of(P, i, origin, grid_on[0], cell)
-            count = gather(dims, start, items, cell, -1, buf)
+            cell_of(P, i, gridf, cell)
+            count = gather(gridi, cell, -1, buf)
             sort_small(buf, count)
         else:
-            count = mc + bc.shape[0]
+            count = mc + box.shape[1]
             for j in range(count):
                 buf[j] = j
         u_rep = 0.0
         best = np.inf
         for e in range(count):
             j = buf[e]
-            r_obs = circle_rho(P, i, cc, cr, j) if j < mc else box_rho(P, i, bc, bh, j - mc)
+            r_obs = circle_rho(P, i, circ, j) if j < mc else box_rho(P, i, box, j - mc)
             best = min(best, r_obs)
             if r_obs < rho0:
                 if j < mc:
-                    circle_normal(P, i, cc, j, normal)
+                    circle_normal(P, i, circ, j, normal)
                 else:
-                    box_normal(P, i, bc, bh, j - mc, normal)
+                    box_normal(P, i, box, j - mc, normal)
                 away, toward, u = _weights(r_obs, safe, k_rep, rho0, b, planner)
                 for a in range(d):
                     acc[a] += away * normal[a] + toward * (rel[a] / safe)
                 u_rep += u
         for p in range(n_poly):
-            r_obs = poly_rho(P, i, obs, p)
+            r_obs = poly_rho(P, i, edge, ptr, p)
             best = min(best, r_obs)
             if r_obs < rho0:
-                u_rep += _polygon_elements(P, i, obs, p, r_obs, safe, rel, fp, planner, work,
-                                           acc)  # fmt: skip
+                u_rep += _polygon_elements(P, i, edge, ptr, nearest, p, r_obs, safe, rel, fp,
+                                           planner, work, acc)  # fmt: skip
         if best >= rho0 and culled:  # none within rho0: the nearest is farther
             best = clearance(P, i, obs, cell, buf)
         for a in range(d):

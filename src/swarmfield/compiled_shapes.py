@@ -3,9 +3,10 @@ at a time, numba-compiled.
 
 Every function repeats the arithmetic of its numpy counterpart (named in its docstring) in
 the same order, so both engines measure a pair to the bit. Obstacles travel as one tuple of
-arrays (:func:`obstacle_arrays`): circles or spheres, boxes, then polygons (2D, one row per
-edge), and a uniform grid of their bounding spheres for culling (:func:`grid`). Obstacle
-``j`` counts circles first, then boxes, then polygons.
+seven arrays (:func:`obstacle_arrays`): circles or spheres, boxes, then polygons (2D, one row
+per edge), and a uniform grid of their bounding spheres for culling (:func:`grid`). Obstacle
+``j`` counts circles first, then boxes, then polygons. The tuple is kept short because every
+call that passes it updates the reference count of each of its arrays.
 """
 
 from __future__ import annotations
@@ -69,9 +70,20 @@ if numba is not None:
 
 #: Most grid cells per obstacle; a sparser grid has wider cells.
 CELLS_PER_OBSTACLE = 4
-#: Positions in the obstacle tuple.
-CC, CR, BC, BH, LOWS, HIGHS, ORIGIN, DIMS, START, ITEMS, GRID = range(11)
-PA, PB, PAB, PAB2, PPTR, PFIELD = range(11, 17)
+#: Positions in the obstacle tuple: circles ``(m, d + 1)`` (centre, radius); boxes
+#: ``(4, m, d)``; polygon edges ``(4, e, 2)``; each polygon's first edge ``(p + 1,)``; the
+#: polygon field ``(1,)`` (0 ``edges``, 1 ``nearest``); the grid's reals and integers.
+CIRC, BOX, EDGE, PPTR, PFIELD, GRIDF, GRIDI = range(7)
+#: Rows of ``BOX``: centres, half sizes, lows, highs.
+CENTRE, HALF, LOW, HIGH = range(4)
+#: Rows of ``EDGE``: start vertices, end vertices, edge vectors, squared lengths (repeated
+#: across the columns).
+EDGE_A, EDGE_B, EDGE_AB, EDGE_AB2 = range(4)
+#: Positions in ``GRIDF`` after the origin's three: cell size, largest radius, in use.
+CELL, R_MAX, GRID_ON = range(3, 6)
+#: Where the cell starts begin in ``GRIDI`` (after the cells per axis; the obstacle indices
+#: follow them).
+STARTS = 3
 
 
 def jit(fn: Callable) -> Callable:
@@ -106,28 +118,28 @@ def norm(v):
 
 
 @jit
-def _centre_gap(P, i, cc, j):
+def _centre_gap(P, i, circ, j):
     """Distance from ``P[i]`` to the centre of circle ``j``."""
     s = 0.0
     for a in range(P.shape[1]):
-        g = P[i, a] - cc[j, a]
+        g = P[i, a] - circ[j, a]
         s += g * g
     return np.sqrt(s)
 
 
 @jit
-def circle_rho(P, i, cc, cr, j):
+def circle_rho(P, i, circ, j):
     """Signed distance of point ``P[i]`` to circle ``j`` (as :meth:`Circles.signed_distance`)."""
-    return _centre_gap(P, i, cc, j) - cr[j]
+    return _centre_gap(P, i, circ, j) - circ[j, P.shape[1]]
 
 
 @jit
-def box_rho(P, i, bc, bh, j):
+def box_rho(P, i, box, j):
     """Signed distance of ``P[i]`` to box ``j`` (as :meth:`Boxes.signed_distance`)."""
     out = 0.0
     most = -np.inf
     for a in range(P.shape[1]):
-        q = abs(P[i, a] - bc[j, a]) - bh[j, a]
+        q = abs(P[i, a] - box[CENTRE, j, a]) - box[HALF, j, a]
         if q > 0.0:
             out += q * q
         most = max(most, q)
@@ -135,26 +147,25 @@ def box_rho(P, i, bc, bh, j):
 
 
 @jit
-def edge_gap(P, i, obs, e, gap):
+def edge_gap(P, i, edge, e, gap):
     """``P[i]`` minus its foot on polygon edge ``e`` into ``gap``; the squared distance (as
     :meth:`Polygon._edge_gaps`)."""
-    pa, pab, pab2 = obs[PA], obs[PAB], obs[PAB2]
     dot = 0.0
     for a in range(2):
-        dot += (P[i, a] - pa[e, a]) * pab[e, a]
-    s = min(max(dot / pab2[e], 0.0), 1.0)
+        dot += (P[i, a] - edge[EDGE_A, e, a]) * edge[EDGE_AB, e, a]
+    s = min(max(dot / edge[EDGE_AB2, e, 0], 0.0), 1.0)
     d2 = 0.0
     for a in range(2):
-        g = (P[i, a] - pa[e, a]) - s * pab[e, a]
+        g = (P[i, a] - edge[EDGE_A, e, a]) - s * edge[EDGE_AB, e, a]
         gap[a] = g
         d2 += g * g
     return d2
 
 
 @jit
-def _poly_inside(P, i, obs, p):
+def _poly_inside(P, i, edge, ptr, p):
     """Even-odd rule for ``P[i]`` and polygon ``p`` (as :meth:`Polygon._inside`)."""
-    pa, pb, ptr = obs[PA], obs[PB], obs[PPTR]
+    pa, pb = edge[EDGE_A], edge[EDGE_B]
     x, y = P[i, 0], P[i, 1]
     crossings = 0
     for e in range(ptr[p], ptr[p + 1]):
@@ -167,52 +178,52 @@ def _poly_inside(P, i, obs, p):
 
 
 @jit
-def _poly_nearest(P, i, obs, p, gap):
+def _poly_nearest(P, i, edge, ptr, p, gap):
     """The nearest edge of polygon ``p`` to ``P[i]`` (the first of equals, as ``argmin``) and
     its squared distance; its gap into ``gap``."""
-    best, edge = np.inf, -1
+    best, nearest_edge = np.inf, -1
     here = np.empty(2)
-    for e in range(obs[PPTR][p], obs[PPTR][p + 1]):
-        d2 = edge_gap(P, i, obs, e, here)
+    for e in range(ptr[p], ptr[p + 1]):
+        d2 = edge_gap(P, i, edge, e, here)
         if d2 < best:
-            best, edge = d2, e
+            best, nearest_edge = d2, e
             gap[0], gap[1] = here[0], here[1]
-    return best, edge
+    return best, nearest_edge
 
 
 @jit
-def poly_rho(P, i, obs, p):
+def poly_rho(P, i, edge, ptr, p):
     """Signed distance of ``P[i]`` to polygon ``p`` (as :meth:`Polygon.signed_distance`)."""
     gap = np.empty(2)
-    d2, _ = _poly_nearest(P, i, obs, p, gap)
+    d2, _ = _poly_nearest(P, i, edge, ptr, p, gap)
     dist = np.sqrt(d2)
-    return -dist if _poly_inside(P, i, obs, p) else dist
+    return -dist if _poly_inside(P, i, edge, ptr, p) else dist
 
 
 @jit
-def circle_normal(P, i, cc, j, normal):
+def circle_normal(P, i, circ, j, normal):
     """``grad rho`` of circle ``j`` at ``P[i]`` into ``normal`` (as :meth:`Circles.normal`)."""
-    gap = _centre_gap(P, i, cc, j)
+    gap = _centre_gap(P, i, circ, j)
     for a in range(P.shape[1]):
-        normal[a] = (P[i, a] - cc[j, a]) / gap if gap > 0 else 0.0
+        normal[a] = (P[i, a] - circ[j, a]) / gap if gap > 0 else 0.0
 
 
 @jit
-def box_normal(P, i, bc, bh, j, normal):
+def box_normal(P, i, box, j, normal):
     """``grad rho`` of box ``j`` at ``P[i]`` into ``normal`` (as :meth:`Boxes.normal`)."""
     d = P.shape[1]
     s = 0.0
     axis, most = 0, -np.inf
     for a in range(d):
-        q = abs(P[i, a] - bc[j, a]) - bh[j, a]
+        q = abs(P[i, a] - box[CENTRE, j, a]) - box[HALF, j, a]
         if q > most:
             axis, most = a, q
         if q > 0.0:
             s += q * q
     out_norm = np.sqrt(s)
     for a in range(d):
-        q = abs(P[i, a] - bc[j, a]) - bh[j, a]
-        side = np.sign(P[i, a] - bc[j, a])
+        q = abs(P[i, a] - box[CENTRE, j, a]) - box[HALF, j, a]
+        side = np.sign(P[i, a] - box[CENTRE, j, a])
         if out_norm > 0:
             normal[a] = side * (max(q, 0.0) / out_norm)
         else:
@@ -220,12 +231,12 @@ def box_normal(P, i, bc, bh, j, normal):
 
 
 @jit
-def poly_normal(P, i, obs, p, normal):
+def poly_normal(P, i, edge, ptr, p, normal):
     """``grad rho`` of polygon ``p`` at ``P[i]`` into ``normal`` (as :meth:`Polygon.normal`)."""
     gap = np.empty(2)
-    d2, _ = _poly_nearest(P, i, obs, p, gap)
+    d2, _ = _poly_nearest(P, i, edge, ptr, p, gap)
     dist = np.sqrt(d2)
-    sign = -1.0 if _poly_inside(P, i, obs, p) else 1.0
+    sign = -1.0 if _poly_inside(P, i, edge, ptr, p) else 1.0
     for a in range(2):
         foot = P[i, a] - gap[a]
         v = P[i, a] - foot
@@ -235,33 +246,35 @@ def poly_normal(P, i, obs, p, normal):
 @inline
 def normal_of(P, i, obs, j, normal):
     """``grad rho`` of obstacle ``j`` at ``P[i]`` into ``normal``."""
-    mc, mb = obs[CR].shape[0], obs[BC].shape[0]
+    mc, mb = obs[CIRC].shape[0], obs[BOX].shape[1]
     if j < mc:
-        circle_normal(P, i, obs[CC], j, normal)
+        circle_normal(P, i, obs[CIRC], j, normal)
     elif j < mc + mb:
-        box_normal(P, i, obs[BC], obs[BH], j - mc, normal)
+        box_normal(P, i, obs[BOX], j - mc, normal)
     else:
-        poly_normal(P, i, obs, j - mc - mb, normal)
+        poly_normal(P, i, obs[EDGE], obs[PPTR], j - mc - mb, normal)
 
 
 @inline
 def n_obstacles(obs):
     """How many obstacles the tuple holds."""
-    return obs[CR].shape[0] + obs[BC].shape[0] + obs[PPTR].shape[0] - 1
+    return obs[CIRC].shape[0] + obs[BOX].shape[1] + obs[PPTR].shape[0] - 1
 
 
 @jit
-def cell_of(P, i, origin, h, c):
+def cell_of(P, i, gridf, c):
     """The grid cell of ``P[i]`` into ``c`` (three coordinates, unclamped; the third stays 0
     in 2D)."""
     for a in range(P.shape[1]):
-        c[a] = np.int64(np.floor((P[i, a] - origin[a]) / h))
+        c[a] = np.int64(np.floor((P[i, a] - gridf[a]) / gridf[CELL]))
 
 
 @jit
-def gather(dims, start, items, c, ring, buf):
+def gather(gridi, c, ring, buf):
     """Obstacles of the grid cells at Chebyshev distance ``ring`` from cell ``c`` (``ring``
     0: the cell itself; -1: the 3^d cells around it), into ``buf``; how many."""
+    dims = gridi[:STARTS]
+    items = STARTS + dims[0] * dims[1] * dims[2] + 1  # where the obstacle indices begin
     reach = 1 if ring < 0 else ring
     count = 0
     for x in range(max(c[0] - reach, 0), min(c[0] + reach, dims[0] - 1) + 1):
@@ -269,9 +282,9 @@ def gather(dims, start, items, c, ring, buf):
             for z in range(max(c[2] - reach, 0), min(c[2] + reach, dims[2] - 1) + 1):
                 if ring >= 0 and max(abs(x - c[0]), abs(y - c[1]), abs(z - c[2])) != ring:
                     continue
-                cell = (x * dims[1] + y) * dims[2] + z
-                for e in range(start[cell], start[cell + 1]):
-                    buf[count] = items[e]
+                cell = STARTS + (x * dims[1] + y) * dims[2] + z
+                for e in range(gridi[cell], gridi[cell + 1]):
+                    buf[count] = gridi[items + e]
                     count += 1
     return count
 
@@ -295,30 +308,32 @@ def clearance(P, i, obs, c, buf):
     minimum loops, which the compiler vectorizes); else the grid's circles and boxes ring by
     ring of cells around it until no farther ring can hold a nearer one (cells of ring
     ``r + 1`` and beyond are ``r`` cell widths away)."""
-    origin, dims, start, items, grid_on = obs[ORIGIN], obs[DIMS], obs[START], obs[ITEMS], obs[GRID]
-    h, r_max, on = grid_on[0], grid_on[1], grid_on[2]
-    cc, cr, bc, bh = obs[CC], obs[CR], obs[BC], obs[BH]
-    mc = cr.shape[0]
+    circ, box, edge, ptr, gridf, gridi = (
+        obs[CIRC], obs[BOX], obs[EDGE], obs[PPTR], obs[GRIDF], obs[GRIDI]
+    )  # fmt: skip
+    h, r_max, on = gridf[CELL], gridf[R_MAX], gridf[GRID_ON]
+    dims = gridi[:STARTS]
+    mc = circ.shape[0]
     best = np.inf
-    for p in range(obs[PPTR].shape[0] - 1):
-        best = min(best, poly_rho(P, i, obs, p))
+    for p in range(ptr.shape[0] - 1):
+        best = min(best, poly_rho(P, i, edge, ptr, p))
     c[:] = 0
     outside = False
     if on != 0.0:
-        cell_of(P, i, origin, h, c)
+        cell_of(P, i, gridf, c)
         for a in range(3):
             outside = outside or c[a] < 0 or c[a] >= dims[a]
     if on == 0.0 or outside:
-        for j in range(cr.shape[0]):
-            best = min(best, circle_rho(P, i, cc, cr, j))
-        for j in range(bc.shape[0]):
-            best = min(best, box_rho(P, i, bc, bh, j))
+        for j in range(mc):
+            best = min(best, circle_rho(P, i, circ, j))
+        for j in range(box.shape[1]):
+            best = min(best, box_rho(P, i, box, j))
         return best
     ring = 0
     while True:
-        for e in range(gather(dims, start, items, c, ring, buf)):
+        for e in range(gather(gridi, c, ring, buf)):
             j = buf[e]
-            rho = circle_rho(P, i, cc, cr, j) if j < mc else box_rho(P, i, bc, bh, j - mc)
+            rho = circle_rho(P, i, circ, j) if j < mc else box_rho(P, i, box, j - mc)
             best = min(best, rho)
         covered = True
         for a in range(3):
@@ -333,15 +348,15 @@ def nearest(P, i, obs):
     """The obstacle nearest ``P[i]`` (the lowest of equals, as
     :meth:`World.nearest_obstacle`) and its signed distance, over every obstacle (only
     escapes sliding along a wall ask); ``(inf, -1)`` without obstacles."""
-    cc, cr, bc, bh = obs[CC], obs[CR], obs[BC], obs[BH]
-    mc, mb = cr.shape[0], bc.shape[0]
+    circ, box, edge, ptr = obs[CIRC], obs[BOX], obs[EDGE], obs[PPTR]
+    mc, mb = circ.shape[0], box.shape[1]
     best, which = np.inf, -1
     for j in range(mc + mb):
-        r = circle_rho(P, i, cc, cr, j) if j < mc else box_rho(P, i, bc, bh, j - mc)
+        r = circle_rho(P, i, circ, j) if j < mc else box_rho(P, i, box, j - mc)
         if r < best:
             best, which = r, j
-    for p in range(obs[PPTR].shape[0] - 1):
-        r = poly_rho(P, i, obs, p)
+    for p in range(ptr.shape[0] - 1):
+        r = poly_rho(P, i, edge, ptr, p)
         if r < best:
             best, which = r, mc + mb + p
     return best, which
@@ -353,10 +368,10 @@ def _orient(p0, p1, q0, q1, r0, r1):
 
 
 @jit
-def _poly_crossed(p, q, obs, poly):
+def _poly_crossed(p, q, edge, ptr, poly):
     """Whether segment ``p -> q`` starts inside polygon ``poly`` or meets an edge (as
     :meth:`Polygon.crossed`)."""
-    pa, pb, ptr = obs[PA], obs[PB], obs[PPTR]
+    pa, pb = edge[EDGE_A], edge[EDGE_B]
     for e in range(ptr[poly], ptr[poly + 1]):
         a0, a1, b0, b1 = pa[e, 0], pa[e, 1], pb[e, 0], pb[e, 1]
         o1 = _orient(p[0], p[1], q[0], q[1], a0, a1)
@@ -370,36 +385,36 @@ def _poly_crossed(p, q, obs, poly):
             boxes = boxes and lo_pq <= hi_ab and lo_ab <= hi_pq
         if o1 * o2 <= 0 and o3 * o4 <= 0 and boxes:
             return True
-    return _poly_inside(p.reshape(1, 2), 0, obs, poly)
+    return _poly_inside(p.reshape(1, 2), 0, edge, ptr, poly)
 
 
 @jit
 def crossed(p, q, obs):
     """Whether segment ``p -> q`` meets any obstacle (closed sets), exactly (as
     :meth:`World.crossed`)."""
-    cc, cr, lows, highs = obs[CC], obs[CR], obs[LOWS], obs[HIGHS]
+    circ, box, edge, ptr = obs[CIRC], obs[BOX], obs[EDGE], obs[PPTR]
     d = p.shape[0]
     v = q - p
     vv = 0.0
     for a in range(d):
         vv += v[a] * v[a]
-    for j in range(cc.shape[0]):
+    for j in range(circ.shape[0]):
         wv = 0.0
         for a in range(d):
-            wv += (cc[j, a] - p[a]) * v[a]
+            wv += (circ[j, a] - p[a]) * v[a]
         along = wv / vv if vv > 0 else 0.0
         along = min(max(along, 0.0), 1.0)
         g = 0.0
         for a in range(d):
-            e = cc[j, a] - p[a] - along * v[a]
+            e = circ[j, a] - p[a] - along * v[a]
             g += e * e
-        if g <= cr[j] ** 2:
+        if g <= circ[j, d] ** 2:
             return True
-    for j in range(lows.shape[0]):
+    for j in range(box.shape[1]):
         enter, leave = -np.inf, np.inf
         for a in range(d):
-            lo = lows[j, a] - p[a]
-            hi = highs[j, a] - p[a]
+            lo = box[LOW, j, a] - p[a]
+            hi = box[HIGH, j, a] - p[a]
             if v[a] == 0.0:
                 if lo <= 0 and hi >= 0:
                     t_in, t_out = -np.inf, np.inf
@@ -412,8 +427,8 @@ def crossed(p, q, obs):
             leave = min(leave, t_out)
         if enter <= leave and leave >= 0.0 and enter <= 1.0:
             return True
-    for poly in range(obs[PPTR].shape[0] - 1):
-        if _poly_crossed(p, q, obs, poly):
+    for poly in range(ptr.shape[0] - 1):
+        if _poly_crossed(p, q, edge, ptr, poly):
             return True
     return False
 
@@ -449,10 +464,10 @@ def segment_clear(p, q, keep, obs, cell, buf):
 
 def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, ...]:
     """The still obstacles of ``scenario`` as the kernels' tuple (positions named by this
-    module's constants): circle centres and radii, box centres, half sizes, lows and highs,
-    the grid of the circles and boxes (:func:`grid`), then the polygons' edges (start and
-    end vertices, edge vectors, squared lengths, each polygon's first edge, and the polygon
-    field, 0 ``edges`` or 1 ``nearest``)."""
+    module's constants): circles (centre and radius per row), boxes (centres, half sizes,
+    lows and highs), the polygons' edges (start and end vertices, edge vectors, squared
+    lengths), each polygon's first edge, the polygon field (0 ``edges`` or 1 ``nearest``)
+    and the grid of the circles and boxes (:func:`grid`)."""
     d, rho0 = scenario.dim, scenario.planner.rho0
     shapes = scenario.world.shapes
     circles = [s for s in shapes if isinstance(s, Circles)]
@@ -477,25 +492,26 @@ def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, ...]:
     )
     pptr = np.concatenate([[0], np.cumsum([s.vertices.shape[0] for s in polygons])])
     field = np.array([int(scenario.planner.polygon_field == "nearest")], dtype=np.int64)
-    grid_arrays = grid(centres, radii, rho0, culled)
-    return (cc, cr, bc, bh, lows, highs, *grid_arrays, pa, pb, pab, pab2,
-            pptr.astype(np.int64), field)  # fmt: skip
+    circ = np.hstack([cc, cr[:, None]])
+    box = np.stack([bc, bh, lows, highs])
+    edge = np.stack([pa, pb, pab, np.repeat(pab2[:, None], pa.shape[1], axis=1)])
+    return (circ, box, edge, pptr.astype(np.int64), field, *grid(centres, radii, rho0, culled))
 
 
 def grid(
     centres: np.ndarray, radii: np.ndarray, rho0: float, culled: bool
-) -> tuple[np.ndarray, ...]:
-    """A uniform grid of the obstacles' bounding spheres (centre binned): origin, cells per
-    axis (three, the last 1 in 2D), CSR cell starts and obstacle indices (ascending in each
-    cell), and ``[cell size, largest radius, in use]``. Cells are at least
+) -> tuple[np.ndarray, np.ndarray]:
+    """A uniform grid of the obstacles' bounding spheres (centre binned), as two arrays: the
+    reals ``[origin (three), cell size, largest radius, in use]`` and the integers ``[cells
+    per axis (three, the last 1 in 2D), CSR cell starts, obstacle indices (ascending in each
+    cell)]``. Cells are at least
     ``rho0`` plus the largest radius wide, so the 3^d cells around a UAV hold every obstacle
     within ``rho0`` of it; at most :data:`CELLS_PER_OBSTACLE` cells per obstacle."""
     m, d = centres.shape
     origin = np.zeros(3)
     dims = np.ones(3, dtype=np.int64)
-    if not culled:
-        empty = np.zeros(1, dtype=np.int64)
-        return origin, dims, empty, empty, np.array([1.0, 0.0, 0.0])
+    if not culled:  # one empty cell
+        return np.array([*origin, 1.0, 0.0, 0.0]), np.array([*dims, 0, 0], dtype=np.int64)
     r_max = float(radii.max())
     h = rho0 + r_max
     origin[:d] = centres.min(axis=0)
@@ -512,4 +528,4 @@ def grid(
     flat = (padded[:, 0] * dims[1] + padded[:, 1]) * dims[2] + padded[:, 2]
     items = np.argsort(flat, kind="stable").astype(np.int64)
     start = np.searchsorted(flat[items], np.arange(dims.prod() + 1)).astype(np.int64)
-    return origin, dims, start, items, np.array([h, r_max, 1.0])
+    return np.array([*origin, h, r_max, 1.0]), np.concatenate([dims, start, items])

@@ -389,9 +389,10 @@ def limit(v, cap):
 
 @jit
 def near_pairs(X, reach):
-    """Index pairs ``(i, j)``, ``i < j``, of the UAVs at ``X`` closer than ``reach`` in x (a
-    sweep over the UAVs sorted by x), in lexicographic order as two arrays."""
-    n = X.shape[0]
+    """Index pairs ``(i, j)``, ``i < j``, of the UAVs at ``X`` whose centres are at most
+    ``reach`` apart, in lexicographic order as two arrays: a sweep over the UAVs sorted by x,
+    measuring only the pairs closer than ``reach`` in x."""
+    n, d = X.shape
     order = np.argsort(X[:, 0])
     keys = np.empty(4 * n, dtype=np.int64)
     count = 0
@@ -401,6 +402,11 @@ def near_pairs(X, reach):
             j0 = order[q]
             if X[j0, 0] - X[i0, 0] > reach:
                 break
+            dist2 = 0.0
+            for a in range(d):
+                dist2 += (X[j0, a] - X[i0, a]) ** 2
+            if dist2 > reach * reach:
+                continue
             if count == keys.shape[0]:
                 keys = np.concatenate((keys, np.empty_like(keys)))
             keys[count] = min(i0, j0) * n + max(i0, j0)
@@ -413,7 +419,8 @@ def near_pairs(X, reach):
 def separation(X, radii, radius, gain, out):
     """The separation forces (:func:`swarmfield.fields.separation.separation`) on the UAVs at
     ``X`` into ``out``, over :func:`near_pairs` within ``radius`` plus twice the largest body
-    radius, summed in their lexicographic order as numpy's ``bincount`` sums them."""
+    radius (those farther have a gap of at least ``radius``), summed in their lexicographic
+    order as numpy's ``bincount`` sums them."""
     n, d = X.shape
     out[:] = 0.0
     if n < 2:

@@ -40,6 +40,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="n up to 10,000")
     args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
     sizes = (1_000, 10_000) if args.quick else (1_000, 10_000, 100_000)
     print(f"separation {SEPARATION}, m = 10, {STEPS} steps, medians of {args.repeats}")
     print(f"{'n':>8} {'without':>10} {'with':>10} {'without/with':>13}")

@@ -31,6 +31,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="skip n = 1000")
     args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
 
     t = median_time(lambda: run_experiment("table2"), args.repeats)
     print(f"reproduce table2 (9 cases at dt and dt/10): median {t:.2f} s over {args.repeats}")

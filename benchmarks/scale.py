@@ -214,6 +214,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="n and m up to 10,000")
     parser.add_argument("--cell", nargs=4, metavar=("N", "M", "ENGINE", "STEPS"))
     args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
     if args.cell:
         n, m, engine, steps = args.cell
         print(json.dumps(cell(int(n), int(m), engine, int(steps), args.repeats)))

@@ -66,6 +66,12 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--repeats", type=int, default=1)
     args = parser.parse_args()
+    if args.runs < 1:
+        parser.error("--runs must be at least 1")
+    if args.jobs < 1:
+        parser.error("--jobs must be at least 1")
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
     work = Path(tempfile.mkdtemp(prefix="swarmfield-sweep-bench-"))
     path = work / "bench.yaml"
     path.write_text(yaml.safe_dump(spec(args.runs)), encoding="utf-8")

@@ -290,4 +290,8 @@ def main() -> None:
 if __name__ == "__main__":
     import multiprocessing.pool
 
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        raise SystemExit(130) from None

@@ -16,6 +16,7 @@ of this script, not across machines.
 from __future__ import annotations
 
 import argparse
+import sys
 
 from scale import median_time, world
 
@@ -48,4 +49,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        raise SystemExit(130) from None

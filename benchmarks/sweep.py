@@ -72,7 +72,12 @@ def main() -> None:
         parser.error("--jobs must be at least 1")
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
-    work = Path(tempfile.mkdtemp(prefix="swarmfield-sweep-bench-"))
+    with tempfile.TemporaryDirectory(prefix="swarmfield-sweep-bench-") as work:
+        measure(args, Path(work))  # the sweeps' folders go with it, even on Ctrl-C
+
+
+def measure(args: argparse.Namespace, work: Path) -> None:
+    """Both parts of the benchmark, with the sweeps' folders under ``work``."""
     path = work / "bench.yaml"
     path.write_text(yaml.safe_dump(spec(args.runs)), encoding="utf-8")
     from swarmfield.sweep import expand, load_sweep, run_batch, run_sweep
@@ -119,4 +124,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        raise SystemExit(130) from None

@@ -251,8 +251,9 @@ def test_sigkill_mid_save_leaves_the_old_run_or_the_new_one(tmp_path):
 
 def test_ctrl_c_stops_a_batch_fast_and_keeps_the_finished_rows(tmp_path):
     out = tmp_path / "bench"
-    # all three planners: 40 s of runs on two idle cores (dsa-aapf alone ends within 20 s)
-    args = ["bench", "traps", "--n", "200", "--jobs", "2"]
+    # all three planners on 3,000 worlds: minutes of runs on two idle cores (the 600 runs of
+    # `--n 200` end within 20 s since the compiled engine's steps allocate nothing)
+    args = ["bench", "traps", "--n", "3000", "--jobs", "2"]
     began = time.monotonic()
     # 20 s: time for a few runs to finish even when the other test worker and other jobs
     # share the two cores (8 s left none finished once, on a loaded machine)
@@ -262,8 +263,8 @@ def test_ctrl_c_stops_a_batch_fast_and_keeps_the_finished_rows(tmp_path):
     assert took < 3.0
     assert code == 130, err
     rows = pq.read_table(out / "runs.parquet").num_rows
-    assert 0 < rows < 600
-    assert f"interrupted after {rows} of 600 runs; finished rows kept in --out" in err
+    assert 0 < rows < 9000
+    assert f"interrupted after {rows} of 9000 runs; finished rows kept in --out" in err
     marker = json.loads((out / MARKER).read_text())
     assert marker["complete"] is False and marker["runs"] == rows
 

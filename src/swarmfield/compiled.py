@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import functools
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -52,6 +53,7 @@ from swarmfield.compiled_fields import (
     TOL,
     control_row,
     field,
+    field_scratch,
     limit,
     near_pairs,
     separation,
@@ -59,7 +61,7 @@ from swarmfield.compiled_fields import (
 )
 from swarmfield.compiled_shapes import clearance as point_clearance
 from swarmfield.compiled_shapes import crossed as segment_crossed
-from swarmfield.compiled_shapes import jit, n_obstacles, norm, obstacle_arrays
+from swarmfield.compiled_shapes import inline, jit, lean, n_obstacles, norm, obstacle_arrays
 from swarmfield.errors import ScenarioError, missing_extra
 from swarmfield.result import Result
 from swarmfield.simulate import (
@@ -135,22 +137,24 @@ def check(scenario: Scenario) -> None:
         raise ScenarioError(f"sim.engine: compiled cannot run this scenario: {reason}")
 
 
-@jit
+@inline
 def _floor(clear, level):
     """The guard's floor for a UAV at clearance ``clear`` (:func:`simulate.guard_steps`)."""
     return min(level, max(clear, 0.0)) - GUARD_SLACK
 
 
-@jit
-def _guard(x, dx, clear, level, obs, cell, buf):
-    """One UAV's step shortened as :func:`swarmfield.simulate.guard_steps` does."""
+@lean
+def _guard(x, dx, clear, level, obs, cell, buf, here):
+    """One UAV's step shortened as :func:`swarmfield.simulate.guard_steps` does; ``here``
+    is scratch for one point, shape ``(1, d)``."""
     length = norm(dx)
     floor = _floor(clear, level)
     if length <= clear - floor:
         return
     travelled = 0.0
     for _ in range(GUARD_ITERATIONS):
-        here = (x + travelled * (dx / length)).reshape(1, x.shape[0])
+        for a in range(x.shape[0]):
+            here[0, a] = x[a] + travelled * (dx[a] / length)
         room = point_clearance(here, 0, obs, cell, buf) - floor
         moving = room > 1e-12 * (1.0 + length)
         travelled = min(travelled + max(room, 0.0), length)
@@ -180,7 +184,7 @@ def _overlaps(X, radii, reach, before, X_before):
     return new, first_i, first_j
 
 
-@jit
+@lean
 def _control(force, gamma, ip, u):
     """Eq. 19 with a Table 1 controller, into ``u``."""
     for i in range(force.shape[0]):
@@ -194,26 +198,42 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     """Steps from ``counters[0]`` until a stop or step ``k_stop``; state arrays change in
     place. ``counters``: step, frames kept, obstacle entries, body entries, stop code, two
     details, whether smoothing and bodies have a past, and 1 when the run paused for room
-    for more escape events; ``reals``: smallest clearance, the deviation at the stop."""
+    for more escape events; ``reals``: smallest clearance, the deviation at the stop.
+
+    Allocates the scratch of the steps once, then runs them in :func:`_steps`, which
+    allocates nothing and so runs without reference counting."""
     n, d = X.shape
+    ws = (np.empty((n, d)), np.empty(n), np.empty(n, dtype=np.bool_), np.empty((n, d)),
+          np.empty((n, d)), np.empty((n, d)), np.empty((n, d)), np.zeros((n, d)),
+          np.empty((n, d)), np.empty((2, d)))  # fmt: skip
+    scr = field_scratch(n, d, ip[CHUNKS], n_obstacles(obs))
+    cell = np.zeros(3, dtype=np.int64)
+    tmp = esc.probe(cell, scr[1][0], n, d)
+    keep = np.ones(lap[1].shape[0], dtype=np.bool_)
+    _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
+           V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
+           rec_force, rec_goals, rec_zone, es, efp, eip, starts, k_stop, ws, scr, tmp,
+           keep)  # fmt: skip
+
+
+@lean
+def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi,
+           path, V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X,
+           rec_u, rec_force, rec_goals, rec_zone, es, efp, eip, starts, k_stop, ws, scr, tmp,
+           keep):  # fmt: skip
+    """The steps of :func:`_run` with its scratch: ``ws`` the per-UAV arrays of a step (and
+    two spare vectors), ``scr`` the field's, ``tmp`` the escape's, ``keep`` the links'."""
+    n, d = X.shape
+    goals, clearance, in_zone, att, rep, resultant, u, others, dX, spare = ws
+    cell, buf = tmp[0], tmp[1]
+    change, end = spare[0], spare[1:2]
     dt, tol, alpha, max_step, min_clear = fp[DT], fp[TOL], fp[ALPHA], fp[MAX_STEP], fp[MIN_CLEAR]
     max_steps, record_every, stop_on_hit = ip[MAX_STEPS], ip[RECORD_EVERY], ip[STOP_ON_HIT]
     limit_v, limit_a = ip[LIMIT_V], ip[LIMIT_A]
-    reach = 2.0 * radii.max() if n > 0 else 0.0
-    goals = np.empty((n, d))
-    clearance = np.empty(n)
-    in_zone = np.empty(n, dtype=np.bool_)
-    att = np.empty((n, d))
-    rep = np.empty((n, d))
-    resultant = np.empty((n, d))
-    u = np.empty((n, d))
-    others = np.zeros((n, d))
+    reach = 0.0
+    for i in range(n):
+        reach = max(reach, 2.0 * radii[i])
     n_obst = n_obstacles(obs)
-    bufs = np.empty((ip[CHUNKS], max(n_obst, 1)), dtype=np.int64)
-    buf = bufs[0]
-    cell = np.zeros(3, dtype=np.int64)
-    level = min_clear + radii
-    keep = np.ones(lap[1].shape[0], dtype=np.bool_)
     escape = eip[esc.ON] == 1
     field_args = (offsets, lap, obs, fp, ip, h, tau)
     restart = es[esc.FLAGS][:, esc.RESTART]
@@ -224,40 +244,48 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
             return
         targets(X, goal, offsets, es[esc.FLAGS][:, esc.FOLLOWING], es[esc.VECTORS][esc.TRAIL_POINT],
                 goals)  # fmt: skip
-        cut = escape and esc.suspended(X, es, eip, lap, obs, keep, cell, buf)
-        field(X, offsets, lap, keep, cut, obs, bufs, fp, ip, h, tau, goals, clearance, in_zone,
+        cut = escape and esc.suspended(X, es, eip, lap, obs, keep, tmp)
+        field(X, offsets, lap, keep, cut, obs, scr, fp, ip, h, tau, goals, clearance, in_zone,
               att, rep, resultant)  # fmt: skip
         if ip[SEPARATION]:
             separation(X, radii, fp[SEP_RADIUS], fp[SEP_GAIN], others)
-            resultant += others
-        if ip[PLANNER] == 1:  # eq. 17, restarted for a UAV whose escape has ended
-            if counters[7] == 0:
-                smoothed[:] = resultant
-                counters[7] = 1
-            else:
-                smoothed[:] = alpha * smoothed + (1.0 - alpha) * resultant
-                for i in range(n):
+            for i in range(n):
+                for a in range(d):
+                    resultant[i, a] += others[i, a]
+        if ip[PLANNER] == 1 and counters[7] == 1:  # eq. 17, restarted after an escape
+            for i in range(n):
+                for a in range(d):
                     if restart[i]:
-                        smoothed[i] = resultant[i]
-                        restart[i] = 0
+                        smoothed[i, a] = resultant[i, a]
+                    else:
+                        smoothed[i, a] = alpha * smoothed[i, a] + (1.0 - alpha) * resultant[i, a]
+                restart[i] = 0
         else:
-            smoothed[:] = resultant
+            for i in range(n):
+                for a in range(d):
+                    smoothed[i, a] = resultant[i, a]
+            if ip[PLANNER] == 1:
+                counters[7] = 1
         _control(smoothed, gamma, ip, u)
         if escape:
             esc.update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts,
-                       field_args, gamma, cell, buf)  # fmt: skip
+                       field_args, gamma, tmp)  # fmt: skip
         for i in range(n):
             if limit_v:
                 limit(u[i], v_max[i])
             if limit_a:
-                change = u[i] - V[i]
+                for a in range(d):
+                    change[a] = u[i, a] - V[i, a]
                 limit(change, a_max[i] * dt)
-                V[i] = V[i] + change
-                u[i] = V[i]
+                for a in range(d):
+                    V[i, a] = V[i, a] + change[a]
+                    u[i, a] = V[i, a]
         new, pi, pj = 0, -1, -1
         if reach > 0:
             new, pi, pj = _overlaps(X, radii, reach, counters[8] == 1, X_before)
-            X_before[:] = X
+            for i in range(n):
+                for a in range(d):
+                    X_before[i, a] = X[i, a]
             counters[8] = 1
         counters[3] += new
         any_hit = False
@@ -296,44 +324,52 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
         if status != RUNNING or k % record_every == 0:
             f = counters[1]
             rec_k[f] = k
-            rec_X[f] = X
-            rec_u[f] = u
-            rec_force[f] = smoothed
-            rec_goals[f] = goals
-            rec_zone[f] = in_zone
+            for i in range(n):
+                rec_zone[f, i] = in_zone[i]
+                for a in range(d):
+                    rec_X[f, i, a] = X[i, a]
+                    rec_u[f, i, a] = u[i, a]
+                    rec_force[f, i, a] = smoothed[i, a]
+                    rec_goals[f, i, a] = goals[i, a]
             counters[1] = f + 1
         if status != RUNNING:
             counters[4] = status
             reals[1] = deviation
             return
-        dX = dt * u
         big = 0.0
         for i in range(n):
+            for a in range(d):
+                dX[i, a] = dt * u[i, a]
             if max_step > 0:
                 limit(dX[i], max_step)
             # Most steps are shorter than the room they have: tested here, the guard's call
             # (not inlined, so costly) is made only for the others.
-            if min_clear >= 0 and norm(dX[i]) > clearance[i] - _floor(clearance[i], level[i]):
-                _guard(X[i], dX[i], clearance[i], level[i], obs, cell, buf)
+            level = min_clear + radii[i]
+            if min_clear >= 0 and norm(dX[i]) > clearance[i] - _floor(clearance[i], level):
+                _guard(X[i], dX[i], clearance[i], level, obs, cell, buf, end)
             for a in range(d):
                 big = max(big, abs(dX[i, a]))
-        least = clearance.min() if n > 0 else np.inf
+        least = np.inf
         for i in range(n):
             crossed[i] = False
+            least = min(least, clearance[i])
         if n_obst > 0 and not big * np.sqrt(d) < least:
             for i in range(n):
                 step2 = 0.0
                 for a in range(d):
                     step2 += dX[i, a] * dX[i, a]
                 if step2 >= clearance[i] * clearance[i] and clearance[i] > 0:
-                    end = X[i] + dX[i]
-                    if segment_crossed(X[i], end, obs) and (
-                        point_clearance(end.reshape(1, d), 0, obs, cell, buf) > 0
+                    for a in range(d):
+                        end[0, a] = X[i, a] + dX[i, a]
+                    if segment_crossed(X[i], end[0], obs) and (
+                        point_clearance(end, 0, obs, cell, buf) > 0
                     ):
                         crossed[i] = True
                         counters[2] += 1
                         reals[0] = min(reals[0], 0.0)
-        X += dX
+        for i in range(n):
+            for a in range(d):
+                X[i, a] += dX[i, a]
         counters[0] = k + 1
         ok = True
         for i in range(n):
@@ -454,6 +490,15 @@ def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
     return _Run(scenario, args, rec, max_steps)
 
 
+@functools.lru_cache(maxsize=8)
+def _frame_times(dt: float, every: int, max_steps: int) -> np.ndarray:
+    """The times of the steps ``0, every, 2 every, ...`` up to ``max_steps``, as the numpy
+    engine records them (``round(k * dt, 12)``), computed once for a batch of runs."""
+    times = np.array([round(k * dt, 12) for k in range(0, max_steps + 1, every)])
+    times.flags.writeable = False
+    return times
+
+
 def _result(run: _Run, wall: float) -> Result:
     """The :class:`Result` of a run the kernel has stopped."""
     scenario, sim, rec = run.scenario, run.scenario.sim, run.rec
@@ -471,7 +516,10 @@ def _result(run: _Run, wall: float) -> Result:
         status, message = describe_stop("timeout", t, k, t_max=sim.t_max, deviation=float(reals[1]))
     else:
         status, message = describe_stop("velocity" if code == BAD_VELOCITY else "blew_up", t, k)
-    times = np.array([round(s * sim.dt, 12) for s in rec["k"][:kept].tolist()])
+    steps = rec["k"][:kept]
+    times = _frame_times(sim.dt, sim.record_every, run.max_steps)[steps // sim.record_every]
+    for f in np.flatnonzero(steps % sim.record_every):  # the frame of a stop between two
+        times[f] = round(int(steps[f]) * sim.dt, 12)
     return Result(
         scenario=scenario,
         t=times,

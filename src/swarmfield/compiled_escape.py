@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from swarmfield.compiled_fields import SEPARATION, control_row, own_field, potential, scratch
-from swarmfield.compiled_shapes import jit, nearest, norm, normal_of, segment_clear
+from swarmfield.compiled_shapes import distance, jit, lean, nearest, norm, normal_of, segment_clear
 from swarmfield.escape import FALLBACK_ROTATION_DEG, MAX_TRAIL, _sense_name
 
 if TYPE_CHECKING:
@@ -94,7 +94,25 @@ def rng_words(rng: np.random.Generator) -> np.ndarray:
     return np.array([s >> 64, s & mask, inc >> 64, inc & mask], dtype=np.uint64)
 
 
+#: Rows of the escape's vector scratch (``probe[2]``, :func:`probe`): a point of a traced
+#: segment, the end of a step ahead, a follower's slot, a UAV less its trap point, a surface
+#: normal and the outward unit vector, a steered heading, an escaping UAV's force, and the
+#: attraction and repulsion at the end of the leader's look-ahead.
+HERE, AHEAD, SLOT, REL_TRAP, NORMAL, OUTWARD, STEERED, FORCE, LOOK_ATT, LOOK_REP = range(10)
+#: Rows of ``probe[3]``: whether each UAV stalled this step, the UAVs due an iteration.
+STALLED, DUE = range(2)
+
+
 @jit
+def probe(cell, buf, n, d):
+    """Scratch for the escape of ``n`` UAVs in ``d`` dimensions, so the functions called
+    every step allocate nothing: the grid cell ``cell`` and obstacle buffer ``buf`` of the
+    obstacle queries, vectors (rows :data:`HERE` ...), per-UAV marks (rows :data:`STALLED`,
+    :data:`DUE`) and the fields' :func:`~swarmfield.compiled_fields.scratch`."""
+    return cell, buf, np.zeros((10, d)), np.zeros((2, n), dtype=np.int64), scratch(d)
+
+
+@lean
 def _angle(u, v):
     """Angle in ``[0, pi]`` between ``u`` and ``v``, 0 where either is zero (as
     :func:`swarmfield.escape.angle_between`)."""
@@ -107,7 +125,7 @@ def _angle(u, v):
     return np.arccos(min(max(dot / (nu * nv), -1.0), 1.0))
 
 
-@jit
+@lean
 def _push(es, X, stalled, limit):
     """:meth:`StallDetector.push` of ``X``; ``stalled`` gets whether each UAV's net movement
     over the full window is below ``limit``."""
@@ -136,14 +154,11 @@ def _push(es, X, stalled, limit):
                         older[i, a] += history[row, i, a]
                     else:
                         newer[i, a] += history[row, i, a]
-    gap = np.empty(d)
     for i in range(n):
-        for a in range(d):
-            gap[a] = newer[i, a] - older[i, a]
-        stalled[i] = filled[i] >= size and 2.0 * norm(gap) / half < limit
+        stalled[i] = filled[i] >= size and 2.0 * distance(newer[i], older[i]) / half < limit
 
 
-@jit
+@lean
 def _forget(es, i):
     """:meth:`StallDetector.forget` for UAV ``i``."""
     es[HISTORY][:, i] = 0.0
@@ -152,105 +167,121 @@ def _forget(es, i):
     es[FLAGS][i, FILLED] = 0
 
 
-@jit
-def _clear(p, q, efp, obs, cell, buf):
-    return segment_clear(p, q, efp[PATH_CLEARANCE], obs, cell, buf)
+@lean
+def _clear(p, q, efp, obs, tmp):
+    return segment_clear(p, q, efp[PATH_CLEARANCE], obs, tmp[0], tmp[1], tmp[2][HERE : HERE + 1])
 
 
-@jit
-def _trail_at(es, back):
-    """The trail point ``back`` places before the newest."""
+@lean
+def _trail_row(es, back):
+    """The row of the trail point ``back`` places before the newest."""
     counts = es[COUNTS]
-    return es[TRAIL][(counts[TRAIL_HEAD] + counts[TRAIL_LEN] - 1 - back) % es[TRAIL].shape[0]]
+    return (counts[TRAIL_HEAD] + counts[TRAIL_LEN] - 1 - back) % es[TRAIL].shape[0]
 
 
-@jit
-def _track(es, X, offsets, efp, eip, obs, cell, buf):
+@lean
+def _track(es, X, offsets, efp, eip, obs, tmp):
     """:meth:`Escape._track`: extend the leader's trail; every window, point each follower
     whose way to its slot is blocked at the newest trail point it can see."""
-    n = X.shape[0]
+    n, d = X.shape
     counts, trail = es[COUNTS], es[TRAIL]
-    if norm(X[0] - _trail_at(es, 0)) >= efp[STEP]:
+    if distance(X[0], trail[_trail_row(es, 0)]) >= efp[STEP]:
+        row = counts[TRAIL_HEAD]
         if counts[TRAIL_LEN] < trail.shape[0]:
-            trail[(counts[TRAIL_HEAD] + counts[TRAIL_LEN]) % trail.shape[0]] = X[0]
+            row = (counts[TRAIL_HEAD] + counts[TRAIL_LEN]) % trail.shape[0]
             counts[TRAIL_LEN] += 1
         else:
-            trail[counts[TRAIL_HEAD]] = X[0]
             counts[TRAIL_HEAD] = (counts[TRAIL_HEAD] + 1) % trail.shape[0]
+        for a in range(d):
+            trail[row, a] = X[0, a]
     if counts[PUSHED] % eip[EVERY]:
         return
     following, point = es[FLAGS][:, FOLLOWING], es[VECTORS][TRAIL_POINT]
+    slot = tmp[2][SLOT]
     following[:] = 0
     for i in range(1, n):
-        if _clear(X[i], X[0] - offsets[i], efp, obs, cell, buf):
+        for a in range(d):
+            slot[a] = X[0, a] - offsets[i, a]
+        if _clear(X[i], slot, efp, obs, tmp):
             continue
         for back in range(counts[TRAIL_LEN]):
-            seen = _trail_at(es, back)
-            if _clear(X[i], seen, efp, obs, cell, buf):
+            seen = trail[_trail_row(es, back)]
+            if _clear(X[i], seen, efp, obs, tmp):
                 following[i] = 1
-                point[i] = seen
+                for a in range(d):
+                    point[i, a] = seen[a]
                 break
 
 
-@jit
-def _escaped(x, trap, a_vec, goal, efp, eip, obs, cell, buf):
+@lean
+def _escaped(x, trap, a_vec, goal, efp, eip, obs, tmp):
     """:meth:`Escape._escaped` for one UAV."""
-    r = x - trap
-    if not norm(r) >= efp[MIN_DISTANCE]:
+    if not distance(x, trap) >= efp[MIN_DISTANCE]:
         return False
     if eip[ANGLE_TEST]:
-        return _angle(r, a_vec) >= efp[THETA0] if eip[DEFLECTED] else True
-    return _clear(x, goal, efp, obs, cell, buf)
+        if not eip[DEFLECTED]:
+            return True
+        r = tmp[2][REL_TRAP]
+        for a in range(x.shape[0]):
+            r[a] = x[a] - trap[a]
+        return _angle(r, a_vec) >= efp[THETA0]
+    return _clear(x, goal, efp, obs, tmp)
 
 
-@jit
-def _slide(x, heading, obs):
-    """:meth:`Escape._slide`: the heading with its part into the nearest surface removed."""
+@lean
+def _slide(x, heading, obs, tmp, out):
+    """:meth:`Escape._slide`: the heading with its part into the nearest surface removed,
+    into ``out`` (not ``heading`` itself)."""
     d = x.shape[0]
     here = x.reshape(1, d)
     rho_x, which = nearest(here, 0, obs)
-    normal = np.zeros(d)
+    normal, outward = tmp[2][NORMAL], tmp[2][OUTWARD]
+    normal[:] = 0.0
     normal_of(here, 0, obs, which, normal)
-    outward = np.empty(d)
     inward = 0.0
     for a in range(d):
         foot = x[a] - rho_x * normal[a]
         outward[a] = (x[a] - foot) / max(rho_x, 1e-12)
         inward += heading[a] * outward[a]
     inward = min(inward, 0.0)
-    along = np.empty(d)
     for a in range(d):
-        along[a] = heading[a] - inward * outward[a]
-    size = norm(along)
+        out[a] = heading[a] - inward * outward[a]
+    size = norm(out)
     for a in range(d):
-        along[a] = along[a] / size if size > 0 else 0.0
-    return along
+        out[a] = out[a] / size if size > 0 else 0.0
 
 
-@jit
-def _steer(x, heading, efp, eip, obs, cell, buf):
-    """:meth:`Escape._steer`: the heading (slid along a wall it is blocked by) and whether
-    the step ahead along it is clear."""
-    clear = _clear(x, x + efp[STEP] * heading, efp, obs, cell, buf)
+@lean
+def _steer(x, heading, efp, eip, obs, tmp, out):
+    """:meth:`Escape._steer`: the heading (slid along a wall it is blocked by) into ``out``
+    (not ``heading`` itself); returns whether the step ahead along it is clear."""
+    d = x.shape[0]
+    ahead = tmp[2][AHEAD]
+    for a in range(d):
+        out[a] = heading[a]
+        ahead[a] = x[a] + efp[STEP] * heading[a]
+    clear = _clear(x, ahead, efp, obs, tmp)
     if eip[SLIDE] and not clear:
-        heading = _slide(x, heading, obs)
-        clear = _clear(x, x + efp[STEP] * heading, efp, obs, cell, buf)
-    return heading, clear
+        _slide(x, heading, obs, tmp, out)
+        for a in range(d):
+            ahead[a] = x[a] + efp[STEP] * out[a]
+        clear = _clear(x, ahead, efp, obs, tmp)
+    return clear
 
 
 @jit
-def _trace(x, a_vec, b_vec, theta, phi_cap, goal, phi0, efp, eip, obs, cell, buf):
+def _trace(x, a_vec, b_vec, theta, phi_cap, goal, phi0, efp, eip, obs, tmp):
     """:meth:`Escape._trace` for one arc: its path length, ``inf`` where it gets stuck."""
     pos = x.copy()
+    heading = tmp[2][STEERED]
     phi = phi0
     for k in range(1, eip[TRACE_STEPS] + 1):
         phi = min(phi + theta, phi_cap)
-        heading, clear = _steer(pos, np.cos(phi) * a_vec + np.sin(phi) * b_vec, efp, eip, obs,
-                                cell, buf)  # fmt: skip
-        if not clear:
+        if not _steer(pos, np.cos(phi) * a_vec + np.sin(phi) * b_vec, efp, eip, obs, tmp,
+                      heading):  # fmt: skip
             return np.inf
         pos = pos + efp[STEP] * heading
-        if _escaped(pos, x, a_vec, goal, efp, eip, obs, cell, buf):
+        if _escaped(pos, x, a_vec, goal, efp, eip, obs, tmp):
             return k * efp[STEP]
     return np.inf
 
@@ -301,7 +332,7 @@ def _random_direction(rng, d):
 
 
 @jit
-def _start(es, k, X, i, f_att, f_rep, goal, magnitude, efp, eip, starts, obs, cell, buf):
+def _start(es, k, X, i, f_att, f_rep, goal, magnitude, efp, eip, starts, obs, tmp):
     """:meth:`Escape._start` for UAV ``i`` at step ``k``: the escape's state and its event;
     ``F_e`` has the magnitude ``||f_rep||`` unless ``magnitude`` is not negative."""
     es[FLAGS][i, ACTIVE] = 1
@@ -329,7 +360,7 @@ def _start(es, k, X, i, f_att, f_rep, goal, magnitude, efp, eip, starts, obs, ce
                 turn = min(starts[r // 2], phi_cap)
                 way = b_vec if r % 2 == 0 else -b_vec
                 length = _trace(X[i], a_vec, way, theta_max / 2, phi_cap, goal, turn, efp, eip,
-                                obs, cell, buf)  # fmt: skip
+                                obs, tmp)  # fmt: skip
                 if length < best:
                     best, pick = length, r
             phi = min(starts[pick // 2], phi_cap)
@@ -351,7 +382,7 @@ def _start(es, k, X, i, f_att, f_rep, goal, magnitude, efp, eip, starts, obs, ce
     real[row, EV_TRAP:] = X[i]
 
 
-@jit
+@lean
 def _finish(es, k, i, outcome):
     """:meth:`Escape._finish` for UAV ``i`` at step ``k``."""
     row = es[FLAGS][i, EVENT]
@@ -365,15 +396,18 @@ def _finish(es, k, i, outcome):
 
 
 @jit
-def _look_ahead(X, goal, field_args, efp, eip, cell, buf, work):
+def _look_ahead(X, goal, field_args, efp, eip, tmp, att, rep):
     """:meth:`Escape._look_ahead` for the leader: whether its own field, followed ahead,
-    stalls where the escape rule applies, and the forces where the path ended."""
+    stalls where the escape rule applies; the forces where the path ended into ``att`` and
+    ``rep``."""
     _, _, obs, fp, ip, h, tau = field_args
+    cell, buf, _, _, work = tmp
     d = X.shape[1]
     past = np.empty((5, d))  # the last five points of the path
     P = X[0:1].copy()
     past[0] = P[0]
-    att, rep = np.zeros(d), np.zeros(d)
+    att[:] = 0.0
+    rep[:] = 0.0
     trapped = False
     for moves in range(1, eip[LOOKAHEAD_STEPS] + 1):
         zone = own_field(P, 0, goal, h[0], tau[0], obs, fp, ip, cell, buf, work, att, rep)
@@ -390,7 +424,7 @@ def _look_ahead(X, goal, field_args, efp, eip, cell, buf, work):
         trapped = trapped or hit
         if stalled or not zone or not away:
             break
-    return trapped, att, rep
+    return trapped
 
 
 @jit
@@ -402,11 +436,12 @@ def _goal_of(Z, i, goal, offsets, es):
 
 
 @jit
-def _iterate(es, X, due, count, goal, field_args, efp, eip, cell, buf, work):
+def _iterate(es, X, due, count, goal, field_args, efp, eip, tmp):
     """:meth:`Escape._iterate` for the UAVs ``due[:count]``: candidate headings, the energy
     change of the step ``step`` ahead along each (all of them moved at once), the Metropolis
     rule (eq. 20) and the cooling (eq. 21)."""
     offsets, lap, obs, fp, ip, h, tau = field_args
+    cell, buf, vec, _, work = tmp
     d = X.shape[1]
     rng = es[RNG]
     theta = np.zeros(count)
@@ -422,9 +457,11 @@ def _iterate(es, X, due, count, goal, field_args, efp, eip, cell, buf, work):
         else:
             heading[c] = _random_direction(rng, d)
     trial = X.copy()
+    steered = vec[STEERED]
     for c in range(count):
         i = due[c]
-        heading[c], clear[c] = _steer(X[i], heading[c], efp, eip, obs, cell, buf)
+        clear[c] = _steer(X[i], heading[c], efp, eip, obs, tmp, steered)
+        heading[c] = steered
         trial[i] = X[i] + efp[STEP] * heading[c]
     total = eip[TOTAL_ENERGY] == 1 or not eip[DEFLECTED]  # plain SA anneals on U itself
     rep = np.zeros(d)
@@ -445,29 +482,30 @@ def _iterate(es, X, due, count, goal, field_args, efp, eip, cell, buf, work):
         es[REALS][i, TEMPERATURE] *= efp[BETA]
 
 
-@jit
+@lean
 def update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts, field_args,
-           gamma, cell, buf):  # fmt: skip
+           gamma, tmp):  # fmt: skip
     """:meth:`Escape.update` at step ``k``: detection, starts and ends of escapes, the
     annealing, and the escaping UAVs' velocities written into ``u``; ``others`` is the
-    separation force, which an escaping UAV keeps obeying."""
+    separation force, which an escaping UAV keeps obeying; ``tmp`` is :func:`probe`."""
     offsets, _, obs, _, ip, _, _ = field_args
     n, d = X.shape
-    work = scratch(d)
+    vec, marks = tmp[2], tmp[3]
+    stalled, due = marks[STALLED], marks[DUE]
     active, flown, last = es[FLAGS][:, ACTIVE], es[REALS][:, FLOWN], es[VECTORS][LAST]
-    stalled = np.empty(n, dtype=np.bool_)
     _push(es, X, stalled, efp[STALL_DISTANCE])
     for i in range(n):
         if active[i]:
-            flown[i] += norm(X[i] - last[i])
-    last[:] = X
+            flown[i] += distance(X[i], last[i])
+        for a in range(d):
+            last[i, a] = X[i, a]
     if eip[TRAIL_FOLLOW]:
-        _track(es, X, offsets, efp, eip, obs, cell, buf)
+        _track(es, X, offsets, efp, eip, obs, tmp)
     for i in range(n):
         if not active[i]:
             continue
         trap, a_vec = es[VECTORS][TRAP, i], es[VECTORS][A, i]
-        if _escaped(X[i], trap, a_vec, goals[i], efp, eip, obs, cell, buf):
+        if _escaped(X[i], trap, a_vec, goals[i], efp, eip, obs, tmp):
             _finish(es, k, i, 1)
         elif (
             stalled[i]  # held against a wall for a window
@@ -480,29 +518,26 @@ def update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts
     leader_free = False
     for i in range(n):
         free = not active[i] and es[FLAGS][i, ATTEMPTS] < eip[MAX_ATTEMPTS]
-        ready = free and in_zone[i] and norm(X[i] - goals[i]) > efp[GOAL_MARGIN]
+        ready = free and in_zone[i] and distance(X[i], goals[i]) > efp[GOAL_MARGIN]
         trapped = ready and stalled[i]
         if trapped and eip[DEFLECTED]:  # the rule needs theta_c > pi / c (section 3.3)
             trapped = _angle(rep[i], att[i]) > deflectable_limit
         if trapped:
-            _start(es, k, X, i, att[i], rep[i], goals[i], -1.0, efp, eip, starts, obs, cell,
-                   buf)  # fmt: skip
+            _start(es, k, X, i, att[i], rep[i], goals[i], -1.0, efp, eip, starts, obs, tmp)
         if i == 0:
             leader_free = ready and not trapped
     if eip[LOOKAHEAD] and es[COUNTS][PUSHED] % eip[EVERY] == 0 and leader_free:
         # The leader only; directions from the predicted trap, the speed from where it is.
-        ahead, f_att, f_rep = _look_ahead(X, goals[0], field_args, efp, eip, cell, buf, work)
-        if ahead:
-            _start(es, k, X, 0, f_att, f_rep, goals[0], norm(att[0]), efp, eip, starts, obs,
-                   cell, buf)  # fmt: skip
-    due = np.empty(n, dtype=np.int64)
+        f_att, f_rep = vec[LOOK_ATT], vec[LOOK_REP]
+        if _look_ahead(X, goals[0], field_args, efp, eip, tmp, f_att, f_rep):
+            _start(es, k, X, 0, f_att, f_rep, goals[0], norm(att[0]), efp, eip, starts, obs, tmp)
     count = 0
     for i in range(n):
         if active[i] and (eip[PER_EULER_STEP] or flown[i] >= efp[STEP] * es[FLAGS][i, ITERATIONS]):
             due[count] = i
             count += 1
     while count:  # one iteration per `step` of path flown (or per Euler step, as printed)
-        _iterate(es, X, due, count, goal, field_args, efp, eip, cell, buf, work)
+        _iterate(es, X, due, count, goal, field_args, efp, eip, tmp)
         if eip[PER_EULER_STEP]:
             break
         kept = 0
@@ -511,26 +546,28 @@ def update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts
                 due[kept] = due[c]
                 kept += 1
         count = kept
+    steered, force = vec[STEERED], vec[FORCE]
     for i in range(n):
         if active[i]:
-            heading, _ = _steer(X[i], es[VECTORS][HEADING, i], efp, eip, obs, cell, buf)
-            force = es[REALS][i, MAGNITUDE] * heading
-            if eip[WITH_REPULSION]:
-                force = force + rep[i]
-            if ip[SEPARATION]:
-                force = force + others[i]
+            _steer(X[i], es[VECTORS][HEADING, i], efp, eip, obs, tmp, steered)
+            for a in range(d):
+                force[a] = es[REALS][i, MAGNITUDE] * steered[a]
+                if eip[WITH_REPULSION]:
+                    force[a] = force[a] + rep[i, a]
+                if ip[SEPARATION]:
+                    force[a] = force[a] + others[i, a]
             control_row(force, gamma[i], ip, u[i])
 
 
-@jit
-def suspended(X, es, eip, lap, obs, keep, cell, buf):
+@lean
+def suspended(X, es, eip, lap, obs, keep, tmp):
     """:meth:`Escape.suspended` as flags over the Laplacian's entries: ``keep`` false for an
     entry whose link is cut; returns whether any is."""
     lap_ptr, lap_idx, _ = lap
     keep[:] = True
     if not eip[ON] or eip[SUSPEND] == 2:
         return False
-    apart = es[FLAGS][:, ACTIVE] | es[FLAGS][:, FOLLOWING]
+    flags = es[FLAGS]
     cut = False
     for i in range(X.shape[0]):
         for e in range(lap_ptr[i], lap_ptr[i + 1]):
@@ -538,9 +575,12 @@ def suspended(X, es, eip, lap, obs, keep, cell, buf):
             if j == i:
                 continue
             if eip[SUSPEND] == 0:
-                keep[e] = not (apart[i] or apart[j])
+                apart_i = flags[i, ACTIVE] | flags[i, FOLLOWING]
+                apart_j = flags[j, ACTIVE] | flags[j, FOLLOWING]
+                keep[e] = not (apart_i or apart_j)
             else:  # blocked: the straight line between the two runs through an obstacle
-                keep[e] = segment_clear(X[min(i, j)], X[max(i, j)], 0.0, obs, cell, buf)
+                keep[e] = segment_clear(X[min(i, j)], X[max(i, j)], 0.0, obs, tmp[0], tmp[1],
+                                        tmp[2][HERE : HERE + 1])  # fmt: skip
             cut = cut or not keep[e]
     return cut
 

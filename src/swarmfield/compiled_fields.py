@@ -33,6 +33,7 @@ from swarmfield.compiled_shapes import (
     gather,
     inline,
     jit,
+    lean,
     norm,
     numba,
     poly_normal,
@@ -52,78 +53,99 @@ from swarmfield.fields.separation import COINCIDENT, GOLDEN
 
 
 @inline
-def _weights(r_obs, safe, k_rep, rho0, b, planner):
+def _weights(r_obs, scale, slope, k_rep, rho0, b, planner):
     """One repulsion element at signed distance ``r_obs``: its weights on the unit normal
     and on the unit vector from the target, and its potential (eq. 9 and eq. 6 for ``apf``,
     as :func:`swarmfield.fields.apf.repulsion`; eqs. 14-16 and eq. 12 for ``aapf``, as
-    :func:`swarmfield.fields.aapf.repulsion`). Scalars only: an inlined function with array
-    arguments costs a reference count update of each per call."""
+    :func:`swarmfield.fields.aapf.repulsion`); ``scale`` and ``slope`` are ``safe**b`` and
+    ``safe**(b - 1)`` of the point's distance ``safe`` to its target (:func:`_powers`),
+    computed once a point and only for a point with an element within ``rho0`` (two ``pow``
+    calls an element were 4 % of a trap run)."""
     r = max(r_obs, RHO_FLOOR)
     gap = 1.0 / r - 1.0 / rho0
     if planner == 0:
         return k_rep * gap / r**2, 0.0, 0.5 * k_rep * gap**2
-    scale = safe**b
-    toward = -0.5 * b * k_rep * gap**2 * safe ** (b - 1.0)
+    toward = -0.5 * b * k_rep * gap**2 * slope
     return k_rep * gap / r**2 * scale, toward, 0.5 * k_rep * gap**2 * scale
 
 
-@jit
+@inline
+def _powers(safe, b, planner):
+    """``safe**b`` and ``safe**(b - 1)`` for ``aapf`` (1 and 1 for ``apf``, which has none)."""
+    if planner == 0:
+        return 1.0, 1.0
+    return safe**b, safe ** (b - 1.0)
+
+
+@inline
 def _add(rep, away, normal, toward, rel, safe):
     """``rep += away * normal + toward * rel / safe``, axis by axis."""
     for a in range(rep.shape[0]):
         rep[a] += away * normal[a] + toward * (rel[a] / safe)
 
 
+#: Rows of the scratch of :func:`repulsions` (:func:`scratch`): the last ``P[i] - goal``, a
+#: normal, a polygon edge's gap, the two results of :func:`repulsion_at`, the growing sum.
+REL, NORMAL, GAP, OUT, ACC = range(5)
+
+
 @inline
 def scratch(d):
-    """Scratch for :func:`repulsions`: vectors and the two results of :func:`repulsion_at`,
-    separate arrays in a tuple, not rows of one (a row is a view, and every view taken in a
-    loop costs two reference count updates)."""
-    return np.zeros(d), np.zeros(d), np.zeros(2), np.zeros(2), np.zeros(d)
+    """Scratch vectors for :func:`repulsions`, rows named :data:`REL` ... :data:`ACC`."""
+    return np.zeros((5, d))
 
 
 @jit
-def _polygon_elements(P, i, edge, ptr, nearest, p, r_obs, safe, rel, fp, planner, work, rep):
+def field_scratch(n, d, chunks, m):
+    """Scratch for :func:`field` at ``n`` UAVs in ``d`` dimensions over ``chunks`` chunks
+    with ``m`` obstacles: ``X + D``, and per chunk an obstacle buffer, :func:`scratch` and a
+    grid cell; a potential per UAV."""
+    buffers = np.zeros((chunks, max(m, 1)), dtype=np.int64)
+    cells = np.zeros((chunks, 3), dtype=np.int64)
+    return np.zeros((n, d)), buffers, np.zeros((chunks, 5, d)), cells, np.zeros(n)
+
+
+@lean
+def _polygon_elements(P, i, edge, ptr, nearest, p, r_obs, safe, scale, slope, fp, planner,
+                      work):  # fmt: skip
     """Polygon ``p``'s repulsion at ``P[i]`` (signed distance ``r_obs < rho0``) added into
-    ``rep``: one element at the nearest point with ``polygon_field: nearest`` (``nearest``
-    1), else one for each edge within ``rho0``; returns the potential."""
+    ``work[ACC]``: one element at the nearest point with ``polygon_field: nearest``
+    (``nearest`` 1), else one for each edge within ``rho0``; returns the potential."""
     k_rep, rho0, b = fp[K_REP], fp[RHO0], fp[B]
-    _, normal, gap, _, _ = work
+    rel, normal, acc = work[REL], work[NORMAL], work[ACC]
     if nearest == 1:
         poly_normal(P, i, edge, ptr, p, normal)
-        away, toward, u = _weights(r_obs, safe, k_rep, rho0, b, planner)
-        _add(rep, away, normal, toward, rel, safe)
+        away, toward, u = _weights(r_obs, scale, slope, k_rep, rho0, b, planner)
+        _add(acc, away, normal, toward, rel, safe)
         return u
     sign = -1.0 if r_obs < 0 else 1.0
     potential = 0.0
     for e in range(ptr[p], ptr[p + 1]):
-        d2 = edge_gap(P, i, edge, e, gap)
+        d2, g0, g1 = edge_gap(P, i, edge, e)
         if d2 < rho0**2:
             dist = np.sqrt(d2)
-            for a in range(2):
-                normal[a] = sign * (gap[a] / dist) if dist > 0 else 0.0
-            away, toward, u = _weights(sign * dist, safe, k_rep, rho0, b, planner)
-            _add(rep, away, normal, toward, rel, safe)
+            normal[0] = sign * (g0 / dist) if dist > 0 else 0.0
+            normal[1] = sign * (g1 / dist) if dist > 0 else 0.0
+            away, toward, u = _weights(sign * dist, scale, slope, k_rep, rho0, b, planner)
+            _add(acc, away, normal, toward, rel, safe)
             potential += u
     return potential
 
 
-@jit
+@lean
 def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, potential, rep):
     """The repulsion at the points ``P[lo..hi-1]`` for UAVs with targets ``goals[0..]`` (row
     ``i - lo`` for point ``i``), summed over the elements within ``rho0`` (obstacles, or a
     polygon's edges with ``polygon_field: edges``) in obstacle order, into row ``i - lo`` of
     ``rep``; each point's clearance and repulsive potential into ``clear`` and ``potential``.
-    ``work`` is :func:`scratch`: ``work[0]`` holds the last ``P[i] - goal``. Circles and
+    ``work`` is :func:`scratch`: ``work[REL]`` holds the last ``P[i] - goal``. Circles and
     boxes come from the grid when it is in use, polygons are measured apart.
 
-    The loop over the points is here, and written flat with the obstacle arrays taken from
-    the tuple once, because this is where a run's time goes: a call per point, or helpers
-    inlined with array arguments (or the tuple), add reference count updates per point or
-    per obstacle (measured 1.8x slower at n = m = 1,000)."""
+    The loop over the points is here, written flat with the obstacle arrays taken from the
+    tuple once and the distance helpers inlined, because this is where a run's time goes."""
     d = P.shape[1]
     k_rep, rho0, b = fp[K_REP], fp[RHO0], fp[B]
-    rel, normal, _, _, acc = work  # acc: the sum, local (not a row of rep) as it grows
+    rel, normal, acc = work[REL], work[NORMAL], work[ACC]  # acc: the sum as it grows
     circ, box, edge, ptr, gridf, gridi = (
         obs[CIRC], obs[BOX], obs[EDGE], obs[PPTR], obs[GRIDF], obs[GRIDI]
     )  # fmt: skip
@@ -137,6 +159,7 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
             rel[a] = P[i, a] - goals[row, a]
             acc[a] = 0.0
         safe = max(norm(rel), RHO_G_FLOOR)
+        scale, slope = -1.0, 1.0  # safe**b and safe**(b - 1), once an element needs them
         if culled:  # the 3^d cells around the point, ascending (the order of the numpy sums)
             cell[:] = 0
             cell_of(P, i, gridf, cell)
@@ -153,11 +176,13 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
             r_obs = circle_rho(P, i, circ, j) if j < mc else box_rho(P, i, box, j - mc)
             best = min(best, r_obs)
             if r_obs < rho0:
+                if scale < 0:
+                    scale, slope = _powers(safe, b, planner)
                 if j < mc:
                     circle_normal(P, i, circ, j, normal)
                 else:
                     box_normal(P, i, box, j - mc, normal)
-                away, toward, u = _weights(r_obs, safe, k_rep, rho0, b, planner)
+                away, toward, u = _weights(r_obs, scale, slope, k_rep, rho0, b, planner)
                 for a in range(d):
                     acc[a] += away * normal[a] + toward * (rel[a] / safe)
                 u_rep += u
@@ -165,8 +190,10 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
             r_obs = poly_rho(P, i, edge, ptr, p)
             best = min(best, r_obs)
             if r_obs < rho0:
-                u_rep += _polygon_elements(P, i, edge, ptr, nearest, p, r_obs, safe, rel, fp,
-                                           planner, work, acc)  # fmt: skip
+                if scale < 0:
+                    scale, slope = _powers(safe, b, planner)
+                u_rep += _polygon_elements(P, i, edge, ptr, nearest, p, r_obs, safe, scale,
+                                           slope, fp, planner, work)  # fmt: skip
         if best >= rho0 and culled:  # none within rho0: the nearest is farther
             best = clearance(P, i, obs, cell, buf)
         for a in range(d):
@@ -175,12 +202,12 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
         potential[row] = u_rep
 
 
-@jit
+@lean
 def repulsion_at(P, i, goal, obs, fp, planner, cell, buf, work, rep):
     """:func:`repulsions` at the one point ``P[i]`` with target ``goal``, into ``rep``;
     returns the point's clearance and the repulsive potential."""
     d = P.shape[1]
-    out = work[3]
+    out = work[OUT]
     repulsions(P, i, i + 1, goal.reshape(1, d), obs, fp, planner, cell, buf, work, out[0:1],
                out[1:2], rep.reshape(1, d))  # fmt: skip
     return out[0], out[1]
@@ -225,19 +252,16 @@ def consensus(Y, i, a, lap_ptr, lap_idx, lap_val, keep, cut):
     return total
 
 
-@jit
-def _field_rows(lo, hi, X, Y, goals, lap, keep, cut, obs, buf, fp, ip, h, tau,
-                clearance_out, in_zone, att, rep_out, force):  # fmt: skip
-    """:func:`field` for the UAVs ``lo..hi-1``, with scratch arrays of their own."""
+@lean
+def _field_rows(lo, hi, X, Y, goals, lap, keep, cut, obs, buf, work, cell, potential, fp, ip, h,
+                tau, clearance_out, in_zone, att, rep_out, force):  # fmt: skip
+    """:func:`field` for the UAVs ``lo..hi-1``, with the scratch of one chunk."""
     d = X.shape[1]
     lap_ptr, lap_idx, lap_val = lap
     planner = ip[PLANNER]
-    work = scratch(d)
-    cell = np.zeros(3, dtype=np.int64)
-    potential = np.empty(hi - lo)
     repulsions(X, lo, hi, goals[lo:hi], obs, fp, planner, cell, buf, work, clearance_out[lo:hi],
-               potential, rep_out[lo:hi])  # fmt: skip
-    rel = work[0]
+               potential[lo:hi], rep_out[lo:hi])  # fmt: skip
+    rel = work[REL]
     for i in range(lo, hi):
         in_zone[i] = clearance_out[i] < fp[RHO0]
         for a in range(d):
@@ -264,55 +288,61 @@ def targets(X, goal, offsets, following, trail_point, goals):
                 goals[i, a] = X[0, a] - offsets[i, a] if i > 0 else goal[a]
 
 
-@jit
-def field(X, offsets, lap, keep, cut, obs, bufs, fp, ip, h, tau, goals, clearance_out,
-          in_zone, att, rep, force):  # fmt: skip
+@lean
+def field(X, offsets, lap, keep, cut, obs, scr, fp, ip, h, tau, goals, clearance_out, in_zone,
+          att, rep, force):  # fmt: skip
     """The attraction, the repulsion and their sum, the resultant (eq. 10), at ``X`` into
     ``att``, ``rep`` and ``force`` for the targets ``goals``, with clearances and zones;
-    from ``ip[PARALLEL]`` UAVs on, in ``bufs.shape[0]`` chunks of UAVs over the threads
-    (each UAV's row is computed alone, so the threads change nothing)."""
-    n = X.shape[0]
-    Y = X + offsets
+    ``scr`` is :func:`field_scratch`. From ``ip[PARALLEL]`` UAVs on, in as many chunks of
+    UAVs as ``scr`` has, over the threads (each UAV's row is computed alone, so the threads
+    change nothing)."""
+    n, d = X.shape
+    Y, bufs, works, cells, potential = scr
+    for i in range(n):
+        for a in range(d):
+            Y[i, a] = X[i, a] + offsets[i, a]
     if n >= ip[PARALLEL]:
-        _field_chunks(X, Y, goals, lap, keep, cut, obs, bufs, fp, ip, h, tau, clearance_out,
+        _field_chunks(X, Y, goals, lap, keep, cut, obs, scr, fp, ip, h, tau, clearance_out,
                       in_zone, att, rep, force)  # fmt: skip
     else:
-        _field_rows(0, n, X, Y, goals, lap, keep, cut, obs, bufs[0], fp, ip, h, tau,
-                    clearance_out, in_zone, att, rep, force)  # fmt: skip
+        _field_rows(0, n, X, Y, goals, lap, keep, cut, obs, bufs[0], works[0], cells[0],
+                    potential, fp, ip, h, tau, clearance_out, in_zone, att, rep, force)  # fmt: skip
 
 
 def _parallel(fn: Callable) -> Callable:
-    return fn if numba is None else numba.njit(cache=True, parallel=True)(fn)
+    return fn if numba is None else numba.njit(cache=True, parallel=True, _nrt=True)(fn)
 
 
 _prange = range if numba is None else numba.prange
 
 
 @_parallel
-def _field_chunks(X, Y, goals, lap, keep, cut, obs, bufs, fp, ip, h, tau, clearance_out,
+def _field_chunks(X, Y, goals, lap, keep, cut, obs, scr, fp, ip, h, tau, clearance_out,
                   in_zone, att, rep, force):  # fmt: skip
-    """:func:`_field_rows` over ``bufs.shape[0]`` chunks of UAVs, in parallel."""
+    """:func:`_field_rows` over the chunks of ``scr``, in parallel."""
     n = X.shape[0]
+    _, bufs, works, cells, potential = scr
     chunks = bufs.shape[0]
     for ch in _prange(chunks):
         _field_rows(ch * n // chunks, (ch + 1) * n // chunks, X, Y, goals, lap, keep, cut, obs,
-                    bufs[ch], fp, ip, h, tau, clearance_out, in_zone, att, rep, force)  # fmt: skip
+                    bufs[ch], works[ch], cells[ch], potential, fp, ip, h, tau, clearance_out,
+                    in_zone, att, rep, force)  # fmt: skip
 
 
-@jit
+@lean
 def own_field(P, i, goal, h_i, tau_i, obs, fp, ip, cell, buf, work, att, rep):
     """The field a UAV with target ``goal`` would feel alone at ``P[i]`` (no consensus), as
     :meth:`FieldPlanner.own_field`: attraction into ``att``, repulsion into ``rep``; returns
     whether the point is in an influence zone."""
     best, _ = repulsion_at(P, i, goal, obs, fp, ip[PLANNER], cell, buf, work, rep)
     zone = best < fp[RHO0]
-    k, _ = gain(zone, norm(work[0]), h_i, tau_i, fp, ip)
+    k, _ = gain(zone, norm(work[REL]), h_i, tau_i, fp, ip)
     for a in range(P.shape[1]):
         att[a] = -k * (P[i, a] - goal[a])
     return zone
 
 
-@jit
+@lean
 def potential(Z, i, goal, h_i, tau_i, offsets, lap, obs, fp, ip, total, cell, buf, work, rep):
     """UAV ``i``'s potential at the configuration ``Z`` with target ``goal`` (as
     :meth:`FieldPlanner.potential`): the repulsive part only, or with ``total`` the whole

@@ -6,7 +6,7 @@ the same order, so both engines measure a pair to the bit. Obstacles travel as o
 seven arrays (:func:`obstacle_arrays`): circles or spheres, boxes, then polygons (2D, one row
 per edge), and a uniform grid of their bounding spheres for culling (:func:`grid`). Obstacle
 ``j`` counts circles first, then boxes, then polygons. The tuple is kept short because every
-call that passes it updates the reference count of each of its arrays.
+call that passes it to a :func:`jit` kernel updates the reference count of each of its arrays.
 """
 
 from __future__ import annotations
@@ -86,25 +86,37 @@ CELL, R_MAX, GRID_ON = range(3, 6)
 STARTS = 3
 
 
+#: Options of every kernel: cached on disk, no fast-math, releasing the GIL.
+_OPTIONS = {"cache": True, "fastmath": False, "nogil": True}
+
+
 def jit(fn: Callable) -> Callable:
-    """``numba.njit`` as every kernel of the compiled engine is built (cached on disk, no
-    fast-math, releasing the GIL); the plain function without numba."""
-    return fn if numba is None else numba.njit(cache=True, fastmath=False, nogil=True)(fn)
+    """``numba.njit`` for a kernel that allocates arrays (or receives new ones from a call):
+    with numba's reference counting, which costs an atomic update per array argument and
+    per array view at every call. The plain function without numba."""
+    return fn if numba is None else numba.njit(**_OPTIONS, _nrt=True)(fn)
+
+
+def lean(fn: Callable) -> Callable:
+    """``numba.njit`` for a kernel that allocates nothing: without numba's reference
+    counting (``_nrt=False``), so its calls, array arguments and views cost nothing extra
+    (those updates were a quarter of a trap run's time). A lean kernel calls lean or
+    :func:`inline` kernels, or :func:`jit` kernels that return no array (an array made
+    there would never be freed); numba refuses to compile an allocation in one. Every
+    kernel states its choice: numba lets a kernel that states none inherit its caller's."""
+    return fn if numba is None else numba.njit(**_OPTIONS, _nrt=False)(fn)
 
 
 def inline(fn: Callable) -> Callable:
-    """:func:`jit`, inlined into every caller by numba itself (``inline="always"``). For
-    small functions of scalars, or those called a few times a step: numba's inlining binds
-    every array argument (and every array taken from a tuple argument) to a new variable,
-    with a reference count update, an atomic operation, on each call. In a loop over
-    obstacles that cost more than the arithmetic (measured: 1.8x on the field at
-    n = m = 1,000); there, plain :func:`jit` calls and flat loops are used."""
+    """``numba.njit``, inlined into every caller by numba itself (``inline="always"``), for
+    small helpers of the hot loops; in a :func:`jit` caller each array argument costs a
+    reference count update, in a :func:`lean` one nothing."""
     if numba is None:
         return fn
-    return numba.njit(cache=True, fastmath=False, nogil=True, inline="always")(fn)
+    return numba.njit(**_OPTIONS, inline="always", _nrt=True)(fn)
 
 
-@jit
+@inline
 def norm(v):
     """Euclidean norm of a vector, summed in axis order."""
     s = 0.0
@@ -113,11 +125,20 @@ def norm(v):
     return np.sqrt(s)
 
 
-# The helpers below are kept small, so the compiler inlines them: a call it does not inline
-# costs about 100 ns here with array arguments, twenty times the distance it computes.
+@inline
+def distance(u, v):
+    """``norm(u - v)`` without the difference array."""
+    s = 0.0
+    for a in range(u.shape[0]):
+        s += (u[a] - v[a]) * (u[a] - v[a])
+    return np.sqrt(s)
 
 
-@jit
+# The distance helpers below are inlined: a call with array arguments cost 14-38 ns here,
+# three to nine times the distance it computes.
+
+
+@inline
 def _centre_gap(P, i, circ, j):
     """Distance from ``P[i]`` to the centre of circle ``j``."""
     s = 0.0
@@ -127,13 +148,13 @@ def _centre_gap(P, i, circ, j):
     return np.sqrt(s)
 
 
-@jit
+@inline
 def circle_rho(P, i, circ, j):
     """Signed distance of point ``P[i]`` to circle ``j`` (as :meth:`Circles.signed_distance`)."""
     return _centre_gap(P, i, circ, j) - circ[j, P.shape[1]]
 
 
-@jit
+@inline
 def box_rho(P, i, box, j):
     """Signed distance of ``P[i]`` to box ``j`` (as :meth:`Boxes.signed_distance`)."""
     out = 0.0
@@ -146,23 +167,20 @@ def box_rho(P, i, box, j):
     return np.sqrt(out) + min(most, 0.0)
 
 
-@jit
-def edge_gap(P, i, edge, e, gap):
-    """``P[i]`` minus its foot on polygon edge ``e`` into ``gap``; the squared distance (as
-    :meth:`Polygon._edge_gaps`)."""
+@inline
+def edge_gap(P, i, edge, e):
+    """``P[i]`` minus its foot on polygon edge ``e``, as two scalars, and the squared
+    distance (as :meth:`Polygon._edge_gaps`)."""
     dot = 0.0
     for a in range(2):
         dot += (P[i, a] - edge[EDGE_A, e, a]) * edge[EDGE_AB, e, a]
     s = min(max(dot / edge[EDGE_AB2, e, 0], 0.0), 1.0)
-    d2 = 0.0
-    for a in range(2):
-        g = (P[i, a] - edge[EDGE_A, e, a]) - s * edge[EDGE_AB, e, a]
-        gap[a] = g
-        d2 += g * g
-    return d2
+    g0 = (P[i, 0] - edge[EDGE_A, e, 0]) - s * edge[EDGE_AB, e, 0]
+    g1 = (P[i, 1] - edge[EDGE_A, e, 1]) - s * edge[EDGE_AB, e, 1]
+    return g0 * g0 + g1 * g1, g0, g1
 
 
-@jit
+@lean
 def _poly_inside(P, i, edge, ptr, p):
     """Even-odd rule for ``P[i]`` and polygon ``p`` (as :meth:`Polygon._inside`)."""
     pa, pb = edge[EDGE_A], edge[EDGE_B]
@@ -177,30 +195,27 @@ def _poly_inside(P, i, edge, ptr, p):
     return crossings % 2 == 1
 
 
-@jit
-def _poly_nearest(P, i, edge, ptr, p, gap):
-    """The nearest edge of polygon ``p`` to ``P[i]`` (the first of equals, as ``argmin``) and
-    its squared distance; its gap into ``gap``."""
-    best, nearest_edge = np.inf, -1
-    here = np.empty(2)
+@lean
+def _poly_nearest(P, i, edge, ptr, p):
+    """The squared distance from ``P[i]`` to the nearest edge of polygon ``p`` (the first of
+    equals, as ``argmin``) and that edge's gap (two scalars)."""
+    best, g0, g1 = np.inf, 0.0, 0.0
     for e in range(ptr[p], ptr[p + 1]):
-        d2 = edge_gap(P, i, edge, e, here)
+        d2, h0, h1 = edge_gap(P, i, edge, e)
         if d2 < best:
-            best, nearest_edge = d2, e
-            gap[0], gap[1] = here[0], here[1]
-    return best, nearest_edge
+            best, g0, g1 = d2, h0, h1
+    return best, g0, g1
 
 
-@jit
+@lean
 def poly_rho(P, i, edge, ptr, p):
     """Signed distance of ``P[i]`` to polygon ``p`` (as :meth:`Polygon.signed_distance`)."""
-    gap = np.empty(2)
-    d2, _ = _poly_nearest(P, i, edge, ptr, p, gap)
+    d2, _, _ = _poly_nearest(P, i, edge, ptr, p)
     dist = np.sqrt(d2)
     return -dist if _poly_inside(P, i, edge, ptr, p) else dist
 
 
-@jit
+@inline
 def circle_normal(P, i, circ, j, normal):
     """``grad rho`` of circle ``j`` at ``P[i]`` into ``normal`` (as :meth:`Circles.normal`)."""
     gap = _centre_gap(P, i, circ, j)
@@ -208,7 +223,7 @@ def circle_normal(P, i, circ, j, normal):
         normal[a] = (P[i, a] - circ[j, a]) / gap if gap > 0 else 0.0
 
 
-@jit
+@inline
 def box_normal(P, i, box, j, normal):
     """``grad rho`` of box ``j`` at ``P[i]`` into ``normal`` (as :meth:`Boxes.normal`)."""
     d = P.shape[1]
@@ -230,17 +245,16 @@ def box_normal(P, i, box, j, normal):
             normal[a] = side if a == axis else 0.0
 
 
-@jit
+@lean
 def poly_normal(P, i, edge, ptr, p, normal):
     """``grad rho`` of polygon ``p`` at ``P[i]`` into ``normal`` (as :meth:`Polygon.normal`)."""
-    gap = np.empty(2)
-    d2, _ = _poly_nearest(P, i, edge, ptr, p, gap)
+    d2, g0, g1 = _poly_nearest(P, i, edge, ptr, p)
     dist = np.sqrt(d2)
     sign = -1.0 if _poly_inside(P, i, edge, ptr, p) else 1.0
-    for a in range(2):
-        foot = P[i, a] - gap[a]
-        v = P[i, a] - foot
-        normal[a] = sign * (v / dist) if dist > 0 else 0.0
+    v0 = P[i, 0] - (P[i, 0] - g0)  # the point minus its foot, as numpy computes it
+    v1 = P[i, 1] - (P[i, 1] - g1)
+    normal[0] = sign * (v0 / dist) if dist > 0 else 0.0
+    normal[1] = sign * (v1 / dist) if dist > 0 else 0.0
 
 
 @inline
@@ -261,7 +275,7 @@ def n_obstacles(obs):
     return obs[CIRC].shape[0] + obs[BOX].shape[1] + obs[PPTR].shape[0] - 1
 
 
-@jit
+@lean
 def cell_of(P, i, gridf, c):
     """The grid cell of ``P[i]`` into ``c`` (three coordinates, unclamped; the third stays 0
     in 2D)."""
@@ -269,7 +283,7 @@ def cell_of(P, i, gridf, c):
         c[a] = np.int64(np.floor((P[i, a] - gridf[a]) / gridf[CELL]))
 
 
-@jit
+@lean
 def gather(gridi, c, ring, buf):
     """Obstacles of the grid cells at Chebyshev distance ``ring`` from cell ``c`` (``ring``
     0: the cell itself; -1: the 3^d cells around it), into ``buf``; how many."""
@@ -289,7 +303,7 @@ def gather(gridi, c, ring, buf):
     return count
 
 
-@jit
+@lean
 def sort_small(buf, count):
     """Insertion sort of ``buf[:count]`` in place (a few candidates; no allocation)."""
     for e in range(1, count):
@@ -301,7 +315,7 @@ def sort_small(buf, count):
         buf[f + 1] = v
 
 
-@jit
+@lean
 def clearance(P, i, obs, c, buf):
     """Smallest signed distance of ``P[i]`` to any obstacle (as :meth:`World.clearance`):
     the polygons, then every circle and box without the grid (or from outside it; plain
@@ -343,7 +357,7 @@ def clearance(P, i, obs, c, buf):
         ring += 1
 
 
-@jit
+@lean
 def nearest(P, i, obs):
     """The obstacle nearest ``P[i]`` (the lowest of equals, as
     :meth:`World.nearest_obstacle`) and its signed distance, over every obstacle (only
@@ -362,12 +376,12 @@ def nearest(P, i, obs):
     return best, which
 
 
-@jit
+@lean
 def _orient(p0, p1, q0, q1, r0, r1):
     return (q0 - p0) * (r1 - p1) - (q1 - p1) * (r0 - p0)
 
 
-@jit
+@lean
 def _poly_crossed(p, q, edge, ptr, poly):
     """Whether segment ``p -> q`` starts inside polygon ``poly`` or meets an edge (as
     :meth:`Polygon.crossed`)."""
@@ -388,25 +402,24 @@ def _poly_crossed(p, q, edge, ptr, poly):
     return _poly_inside(p.reshape(1, 2), 0, edge, ptr, poly)
 
 
-@jit
+@lean
 def crossed(p, q, obs):
     """Whether segment ``p -> q`` meets any obstacle (closed sets), exactly (as
     :meth:`World.crossed`)."""
     circ, box, edge, ptr = obs[CIRC], obs[BOX], obs[EDGE], obs[PPTR]
     d = p.shape[0]
-    v = q - p
     vv = 0.0
     for a in range(d):
-        vv += v[a] * v[a]
+        vv += (q[a] - p[a]) * (q[a] - p[a])
     for j in range(circ.shape[0]):
         wv = 0.0
         for a in range(d):
-            wv += (circ[j, a] - p[a]) * v[a]
+            wv += (circ[j, a] - p[a]) * (q[a] - p[a])
         along = wv / vv if vv > 0 else 0.0
         along = min(max(along, 0.0), 1.0)
         g = 0.0
         for a in range(d):
-            e = circ[j, a] - p[a] - along * v[a]
+            e = circ[j, a] - p[a] - along * (q[a] - p[a])
             g += e * e
         if g <= circ[j, d] ** 2:
             return True
@@ -415,13 +428,14 @@ def crossed(p, q, obs):
         for a in range(d):
             lo = box[LOW, j, a] - p[a]
             hi = box[HIGH, j, a] - p[a]
-            if v[a] == 0.0:
+            v = q[a] - p[a]
+            if v == 0.0:
                 if lo <= 0 and hi >= 0:
                     t_in, t_out = -np.inf, np.inf
                 else:
                     t_in, t_out = np.inf, -np.inf
             else:
-                t1, t2 = lo / v[a], hi / v[a]
+                t1, t2 = lo / v, hi / v
                 t_in, t_out = min(t1, t2), max(t1, t2)
             enter = max(enter, t_in)
             leave = min(leave, t_out)
@@ -433,27 +447,26 @@ def crossed(p, q, obs):
     return False
 
 
-@jit
-def segment_clear(p, q, keep, obs, cell, buf):
+@lean
+def segment_clear(p, q, keep, obs, cell, buf, here):
     """Whether segment ``p -> q`` keeps more than ``keep`` from every obstacle, by sphere
-    tracing (as :meth:`World.segments_clear`; exact, :func:`crossed`, for ``keep`` 0)."""
+    tracing (as :meth:`World.segments_clear`; exact, :func:`crossed`, for ``keep`` 0);
+    ``here`` is scratch for one point, shape ``(1, d)``."""
     if n_obstacles(obs) == 0:
         return True
     if keep == 0.0:
         return not crossed(p, q, obs)
     d = p.shape[0]
-    length = norm(q - p)
-    direction = np.zeros(d)
-    if length > 0:
-        for a in range(d):
-            direction[a] = (q[a] - p[a]) / length
+    length = 0.0
+    for a in range(d):
+        length += (q[a] - p[a]) * (q[a] - p[a])
+    length = np.sqrt(length)
     least = SEGMENT_LEAST_ADVANCE * keep
-    here = np.empty((1, d))
     done = 0.0
     while True:
         along = min(done, length)
         for a in range(d):
-            here[0, a] = p[a] + along * direction[a]
+            here[0, a] = p[a] + along * ((q[a] - p[a]) / length if length > 0 else 0.0)
         room = clearance(here, 0, obs, cell, buf) - keep
         if room <= 0:
             return False

@@ -15,7 +15,9 @@ What it covers is :func:`unsupported`'s complement: every field planner (``apf``
 spheres, boxes and polygons. Moving obstacles run in numpy; ``sim.engine: auto`` picks this
 engine whenever it can. Compiled functions are cached on disk (numba ``cache=True``), so only
 the first process after an install pays the compilation (``benchmarks/scale.py`` measures
-both). From :data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads;
+both). The kernels called every step allocate nothing and run without numba's reference
+counting (:func:`swarmfield.compiled_shapes.lean`): :func:`_run` makes their scratch once.
+From :data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads;
 :func:`simulate_batch` runs many scenarios side by side on the threads (the kernel releases the
 GIL). See ``docs/engines.md``.
 """

@@ -85,14 +85,14 @@ def _add(rep, away, normal, toward, rel, safe):
 
 
 #: Rows of the scratch of :func:`repulsions` (:func:`scratch`): the last ``P[i] - goal``, a
-#: normal, a polygon edge's gap, the two results of :func:`repulsion_at`, the growing sum.
-REL, NORMAL, GAP, OUT, ACC = range(5)
+#: normal, the two results of :func:`repulsion_at`, the growing sum.
+REL, NORMAL, OUT, ACC = range(4)
 
 
 @inline
 def scratch(d):
     """Scratch vectors for :func:`repulsions`, rows named :data:`REL` ... :data:`ACC`."""
-    return np.zeros((5, d))
+    return np.zeros((4, d))
 
 
 @jit
@@ -102,7 +102,7 @@ def field_scratch(n, d, chunks, m):
     grid cell; a potential per UAV."""
     buffers = np.zeros((chunks, max(m, 1)), dtype=np.int64)
     cells = np.zeros((chunks, 3), dtype=np.int64)
-    return np.zeros((n, d)), buffers, np.zeros((chunks, 5, d)), cells, np.zeros(n)
+    return np.zeros((n, d)), buffers, np.zeros((chunks, 4, d)), cells, np.zeros(n)
 
 
 @lean

@@ -98,9 +98,13 @@ def rng_words(rng: np.random.Generator) -> np.ndarray:
 #: segment, the end of a step ahead, a follower's slot, a UAV less its trap point, a surface
 #: normal and the outward unit vector, a steered heading, an escaping UAV's force, and the
 #: attraction and repulsion at the end of the leader's look-ahead.
-HERE, AHEAD, SLOT, REL_TRAP, NORMAL, OUTWARD, STEERED, FORCE, LOOK_ATT, LOOK_REP = range(10)
+VECTOR_ROWS = 10
+HERE, AHEAD, SLOT, REL_TRAP, NORMAL, OUTWARD, STEERED, FORCE, LOOK_ATT, LOOK_REP = range(
+    VECTOR_ROWS
+)
 #: Rows of ``probe[3]``: whether each UAV stalled this step, the UAVs due an iteration.
-STALLED, DUE = range(2)
+MARK_ROWS = 2
+STALLED, DUE = range(MARK_ROWS)
 
 
 @jit
@@ -109,7 +113,8 @@ def probe(cell, buf, n, d):
     every step allocate nothing: the grid cell ``cell`` and obstacle buffer ``buf`` of the
     obstacle queries, vectors (rows :data:`HERE` ...), per-UAV marks (rows :data:`STALLED`,
     :data:`DUE`) and the fields' :func:`~swarmfield.compiled_fields.scratch`."""
-    return cell, buf, np.zeros((10, d)), np.zeros((2, n), dtype=np.int64), scratch(d)
+    vectors, marks = np.zeros((VECTOR_ROWS, d)), np.zeros((MARK_ROWS, n), dtype=np.int64)
+    return cell, buf, vectors, marks, scratch(d)
 
 
 @lean

@@ -86,13 +86,14 @@ def _add(rep, away, normal, toward, rel, safe):
 
 #: Rows of the scratch of :func:`repulsions` (:func:`scratch`): the last ``P[i] - goal``, a
 #: normal, the two results of :func:`repulsion_at`, the growing sum.
-REL, NORMAL, OUT, ACC = range(4)
+SCRATCH_ROWS = 4
+REL, NORMAL, OUT, ACC = range(SCRATCH_ROWS)
 
 
 @inline
 def scratch(d):
     """Scratch vectors for :func:`repulsions`, rows named :data:`REL` ... :data:`ACC`."""
-    return np.zeros((4, d))
+    return np.zeros((SCRATCH_ROWS, d))
 
 
 @jit
@@ -102,7 +103,7 @@ def field_scratch(n, d, chunks, m):
     grid cell; a potential per UAV."""
     buffers = np.zeros((chunks, max(m, 1)), dtype=np.int64)
     cells = np.zeros((chunks, 3), dtype=np.int64)
-    return np.zeros((n, d)), buffers, np.zeros((chunks, 4, d)), cells, np.zeros(n)
+    return np.zeros((n, d)), buffers, np.zeros((chunks, SCRATCH_ROWS, d)), cells, np.zeros(n)
 
 
 @lean

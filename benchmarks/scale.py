@@ -9,7 +9,8 @@ Prints, all measured in this run on this machine:
 3. ``reproduce table2`` (18 runs) in process: numpy, compiled one by one, one compiled batch;
    then 2,000 seeded five-UAV variants of 4.1 Group 1 one by one and as one batch; then the
    trap benchmark's worlds (seed 0) with their escapes: ``dsa-aapf`` and ``sa-apf`` on 200
-   worlds each as one compiled batch, and numpy against compiled one by one on the first 10;
+   worlds each as one compiled batch (the median, and the process's first batch, whose
+   recordings land in fresh memory), and numpy against compiled one by one on the first 10;
 4. throughput in UAV-steps per second on seeded random worlds (``benchmarks/run.py``'s, built
    vectorized here), n UAVs among m circles, planner ``aapf``, for the compiled engine, the
    numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
@@ -23,6 +24,7 @@ Each figure is a median over ``--repeats`` runs; compare figures of one run of t
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import statistics
@@ -165,9 +167,11 @@ def variants(count: int) -> list:
     return out
 
 
-def traps(count: int) -> None:
-    """The trap worlds with escapes: batches of ``count`` worlds per escape planner, and the
-    numpy engine against the compiled one on the first ten worlds, run by run."""
+def traps(count: int, repeats: int) -> None:
+    """The trap worlds with escapes: batches of ``count`` worlds per escape planner (the
+    first batch of the process, whose recordings land in fresh memory, and the median of
+    ``repeats``), and the numpy engine against the compiled one on the first ten worlds, run
+    by run."""
     from swarmfield import compiled
     from swarmfield.scenario import scenario_from_dict
     from swarmfield.simulate import simulate_numpy
@@ -182,9 +186,11 @@ def traps(count: int) -> None:
             worlds.append(scenario_from_dict(data))
         t0 = time.perf_counter()
         results = compiled.simulate_batch(worlds)
-        wall = time.perf_counter() - t0
+        first = time.perf_counter() - t0
         uav_steps = 5 * sum(r.steps for r in results)
         escapes = sum(len(r.events) for r in results)
+        del results
+        wall = median_time(functools.partial(compiled.simulate_batch, worlds), repeats)
         t0 = time.perf_counter()
         fast = [compiled.simulate_compiled(sc) for sc in worlds[:10]]
         fast_wall = time.perf_counter() - t0
@@ -193,8 +199,9 @@ def traps(count: int) -> None:
         spec_wall = time.perf_counter() - t0
         assert [r.steps for r in fast] == [r.steps for r in spec]
         print(f"  {planner}: {count} worlds as one batch on "
-              f"{compiled.numba.get_num_threads()} threads {wall:.2f} s, {uav_steps:,} "
-              f"UAV-steps, {escapes} escapes: {uav_steps / wall:.3g} UAV-steps/s;")
+              f"{compiled.numba.get_num_threads()} threads {wall:.2f} s (median; the first "
+              f"batch {first:.2f} s), {uav_steps:,} UAV-steps, {escapes} escapes: "
+              f"{uav_steps / wall:.3g} UAV-steps/s (first {uav_steps / first:.3g});")  # fmt: skip
         print(f"    first 10 one by one: numpy {spec_wall:.2f} s, compiled {fast_wall:.3f} s "
               f"({spec_wall / fast_wall:.0f}x)")  # fmt: skip
 
@@ -265,7 +272,7 @@ def main() -> None:
           f"{compiled.numba.get_num_threads()} threads {uav_steps / together:.3g} UAV-steps/s "
           f"({alone / together:.1f}x)")  # fmt: skip
 
-    traps(200 if not args.quick else 40)
+    traps(200 if not args.quick else 40, args.repeats)
 
     print(f"\n{'n':>7} {'m':>7} {'compiled':>10} {'numpy':>10} {'orca':>10} "
           f"{'compiled/numpy':>15} {'compiled/orca':>14} {'peak MiB c/n/o':>18}")  # fmt: skip

@@ -97,10 +97,12 @@ def rng_words(rng: np.random.Generator) -> np.ndarray:
 #: Rows of the escape's vector scratch (``probe[2]``, :func:`probe`): a point of a traced
 #: segment, the end of a step ahead, a follower's slot, a UAV less its trap point, a surface
 #: normal and the outward unit vector, a steered heading, an escaping UAV's force, and the
-#: attraction and repulsion at the end of the leader's look-ahead.
-VECTOR_ROWS = 10
-HERE, AHEAD, SLOT, REL_TRAP, NORMAL, OUTWARD, STEERED, FORCE, LOOK_ATT, LOOK_REP = range(
-    VECTOR_ROWS
+#: attraction and repulsion at the end of the leader's look-ahead, the look-ahead's point and
+#: its last :data:`LOOK_PAST` points (rows ``PAST ... PAST + LOOK_PAST - 1``).
+LOOK_PAST = 5
+VECTOR_ROWS = 11 + LOOK_PAST
+HERE, AHEAD, SLOT, REL_TRAP, NORMAL, OUTWARD, STEERED, FORCE, LOOK_ATT, LOOK_REP, POINT, PAST = (
+    range(12)
 )
 #: Rows of ``probe[3]``: whether each UAV stalled this step, the UAVs due an iteration.
 MARK_ROWS = 2
@@ -148,17 +150,15 @@ def _push(es, X, stalled, limit):
             history[slot, i, a] = X[i, a]
         filled[i] += 1
     counts[PUSHED] += 1
-    if counts[PUSHED] % size == 0:  # exactly, once a window
+    if counts[PUSHED] % size == 0:  # exactly, once a window; the oldest row is row 0 now
         for i in range(n):
             for a in range(d):
                 older[i, a] = 0.0
                 newer[i, a] = 0.0
-                for r in range(size):
-                    row = (counts[PUSHED] + r) % size
-                    if r < half:
-                        older[i, a] += history[row, i, a]
-                    else:
-                        newer[i, a] += history[row, i, a]
+                for r in range(half):
+                    older[i, a] += history[r, i, a]
+                for r in range(half, size):
+                    newer[i, a] += history[r, i, a]
     for i in range(n):
         stalled[i] = filled[i] >= size and 2.0 * distance(newer[i], older[i]) / half < limit
 
@@ -400,29 +400,33 @@ def _finish(es, k, i, outcome):
     es[FLAGS][i, RESTART] = 1
 
 
-@jit
+@lean
 def _look_ahead(X, goal, field_args, efp, eip, tmp, att, rep):
     """:meth:`Escape._look_ahead` for the leader: whether its own field, followed ahead,
     stalls where the escape rule applies; the forces where the path ended into ``att`` and
-    ``rep``."""
+    ``rep``. The path's point and its last :data:`LOOK_PAST` points are rows of ``tmp[2]``."""
     _, _, obs, fp, ip, h, tau = field_args
-    cell, buf, _, _, work = tmp
+    cell, buf, vec, _, work = tmp
     d = X.shape[1]
-    past = np.empty((5, d))  # the last five points of the path
-    P = X[0:1].copy()
-    past[0] = P[0]
-    att[:] = 0.0
-    rep[:] = 0.0
+    P = vec[POINT : POINT + 1]
+    for a in range(d):
+        P[0, a] = X[0, a]
+        vec[PAST, a] = X[0, a]
+        att[a] = 0.0
+        rep[a] = 0.0
     trapped = False
     for moves in range(1, eip[LOOKAHEAD_STEPS] + 1):
         zone = own_field(P, 0, goal, h[0], tau[0], obs, fp, ip, cell, buf, work, att, rep)
-        away = norm(P[0] - goal) > efp[GOAL_MARGIN]
-        force = att + rep
-        size = norm(force)
+        away = distance(P[0], goal) > efp[GOAL_MARGIN]
+        size = 0.0
         for a in range(d):
-            P[0, a] += efp[STEP] * (force[a] / size if size > 0 else 0.0)
-        past[moves % 5] = P[0]
-        stalled = moves >= 4 and norm(P[0] - past[(moves - 4) % 5]) < efp[STEP]
+            size += (att[a] + rep[a]) * (att[a] + rep[a])
+        size = np.sqrt(size)
+        row = PAST + moves % LOOK_PAST
+        for a in range(d):
+            P[0, a] += efp[STEP] * ((att[a] + rep[a]) / size if size > 0 else 0.0)
+            vec[row, a] = P[0, a]
+        stalled = moves >= 4 and distance(P[0], vec[PAST + (moves - 4) % LOOK_PAST]) < efp[STEP]
         hit = stalled and zone and away
         if eip[DEFLECTED]:
             hit = hit and _angle(rep, att) > np.pi / efp[C]

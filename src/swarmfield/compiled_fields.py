@@ -36,6 +36,7 @@ from swarmfield.compiled_shapes import (
     lean,
     norm,
     numba,
+    poly_inside,
     poly_normal,
     poly_rho,
     sort_small,
@@ -53,16 +54,16 @@ from swarmfield.fields.separation import COINCIDENT, GOLDEN
 
 
 @inline
-def _weights(r_obs, scale, slope, k_rep, rho0, b, planner):
+def _weights(r_obs, scale, slope, k_rep, rho0_inv, b, planner):
     """One repulsion element at signed distance ``r_obs``: its weights on the unit normal
     and on the unit vector from the target, and its potential (eq. 9 and eq. 6 for ``apf``,
     as :func:`swarmfield.fields.apf.repulsion`; eqs. 14-16 and eq. 12 for ``aapf``, as
-    :func:`swarmfield.fields.aapf.repulsion`); ``scale`` and ``slope`` are ``safe**b`` and
-    ``safe**(b - 1)`` of the point's distance ``safe`` to its target (:func:`_powers`),
-    computed once a point and only for a point with an element within ``rho0`` (two ``pow``
-    calls an element were 4 % of a trap run)."""
+    :func:`swarmfield.fields.aapf.repulsion`); ``rho0_inv`` is ``1 / rho0``; ``scale`` and
+    ``slope`` are ``safe**b`` and ``safe**(b - 1)`` of the point's distance ``safe`` to its
+    target (:func:`_powers`), computed once a point and only for a point with an element
+    within ``rho0`` (two ``pow`` calls an element were 4 % of a trap run)."""
     r = max(r_obs, RHO_FLOOR)
-    gap = 1.0 / r - 1.0 / rho0
+    gap = 1.0 / r - rho0_inv
     if planner == 0:
         return k_rep * gap / r**2, 0.0, 0.5 * k_rep * gap**2
     toward = -0.5 * b * k_rep * gap**2 * slope
@@ -78,16 +79,17 @@ def _powers(safe, b, planner):
 
 
 @inline
-def _add(rep, away, normal, toward, rel, safe):
-    """``rep += away * normal + toward * rel / safe``, axis by axis."""
+def _add(rep, away, normal, toward, unit):
+    """``rep += away * normal + toward * unit``, axis by axis."""
     for a in range(rep.shape[0]):
-        rep[a] += away * normal[a] + toward * (rel[a] / safe)
+        rep[a] += away * normal[a] + toward * unit[a]
 
 
-#: Rows of the scratch of :func:`repulsions` (:func:`scratch`): the last ``P[i] - goal``, a
+#: Rows of the scratch of :func:`repulsions` (:func:`scratch`): the last ``P[i] - goal``,
+#: the unit vector from the target (``(P[i] - goal) / safe``, divided once a point), a
 #: normal, the two results of :func:`repulsion_at`, the growing sum.
-SCRATCH_ROWS = 4
-REL, NORMAL, OUT, ACC = range(SCRATCH_ROWS)
+SCRATCH_ROWS = 5
+REL, UNIT, NORMAL, OUT, ACC = range(SCRATCH_ROWS)
 
 
 @inline
@@ -107,30 +109,45 @@ def field_scratch(n, d, chunks, m):
 
 
 @lean
-def _polygon_elements(P, i, edge, ptr, nearest, p, r_obs, safe, scale, slope, fp, planner,
-                      work):  # fmt: skip
-    """Polygon ``p``'s repulsion at ``P[i]`` (signed distance ``r_obs < rho0``) added into
+def _polygon(P, i, edge, ptr, nearest, p, safe, scale, slope, fp, planner, work):
+    """Polygon ``p``'s signed distance at ``P[i]`` and its repulsion added into
     ``work[ACC]``: one element at the nearest point with ``polygon_field: nearest``
-    (``nearest`` 1), else one for each edge within ``rho0``; returns the potential."""
+    (``nearest`` 1) if the polygon is within ``rho0``, else one for each edge within
+    ``rho0``, the edges' gaps computed once for both the distance and the elements. Returns
+    the signed distance, the potential, and ``scale`` and ``slope`` (:func:`_weights`),
+    computed here if an element needed them first."""
     k_rep, rho0, b = fp[K_REP], fp[RHO0], fp[B]
-    rel, normal, acc = work[REL], work[NORMAL], work[ACC]
+    rho0_inv = 1.0 / rho0
+    normal, acc, unit = work[NORMAL], work[ACC], work[UNIT]
     if nearest == 1:
+        r_obs = poly_rho(P, i, edge, ptr, p)
+        if not r_obs < rho0:
+            return r_obs, 0.0, scale, slope
+        if scale < 0:
+            scale, slope = _powers(safe, b, planner)
         poly_normal(P, i, edge, ptr, p, normal)
-        away, toward, u = _weights(r_obs, scale, slope, k_rep, rho0, b, planner)
-        _add(acc, away, normal, toward, rel, safe)
-        return u
-    sign = -1.0 if r_obs < 0 else 1.0
+        away, toward, u = _weights(r_obs, scale, slope, k_rep, rho0_inv, b, planner)
+        _add(acc, away, normal, toward, unit)
+        return r_obs, u, scale, slope
+    inside = poly_inside(P, i, edge, ptr, p)
+    sign = -1.0 if inside else 1.0
+    least = np.inf  # the nearest edge's squared distance (as poly_rho)
     potential = 0.0
     for e in range(ptr[p], ptr[p + 1]):
         d2, g0, g1 = edge_gap(P, i, edge, e)
+        if d2 < least:
+            least = d2
         if d2 < rho0**2:
+            if scale < 0:
+                scale, slope = _powers(safe, b, planner)
             dist = np.sqrt(d2)
             normal[0] = sign * (g0 / dist) if dist > 0 else 0.0
             normal[1] = sign * (g1 / dist) if dist > 0 else 0.0
-            away, toward, u = _weights(sign * dist, scale, slope, k_rep, rho0, b, planner)
-            _add(acc, away, normal, toward, rel, safe)
+            away, toward, u = _weights(sign * dist, scale, slope, k_rep, rho0_inv, b, planner)
+            _add(acc, away, normal, toward, unit)
             potential += u
-    return potential
+    dist = np.sqrt(least)
+    return (-dist if inside else dist), potential, scale, slope
 
 
 @lean
@@ -146,7 +163,8 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
     tuple once and the distance helpers inlined, because this is where a run's time goes."""
     d = P.shape[1]
     k_rep, rho0, b = fp[K_REP], fp[RHO0], fp[B]
-    rel, normal, acc = work[REL], work[NORMAL], work[ACC]  # acc: the sum as it grows
+    rho0_inv = 1.0 / rho0
+    rel, unit, normal, acc = work[REL], work[UNIT], work[NORMAL], work[ACC]  # acc: the sum
     circ, box, edge, ptr, gridf, gridi = (
         obs[CIRC], obs[BOX], obs[EDGE], obs[PPTR], obs[GRIDF], obs[GRIDI]
     )  # fmt: skip
@@ -160,6 +178,8 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
             rel[a] = P[i, a] - goals[row, a]
             acc[a] = 0.0
         safe = max(norm(rel), RHO_G_FLOOR)
+        for a in range(d):
+            unit[a] = rel[a] / safe
         scale, slope = -1.0, 1.0  # safe**b and safe**(b - 1), once an element needs them
         if culled:  # the 3^d cells around the point, ascending (the order of the numpy sums)
             cell[:] = 0
@@ -183,18 +203,14 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
                     circle_normal(P, i, circ, j, normal)
                 else:
                     box_normal(P, i, box, j - mc, normal)
-                away, toward, u = _weights(r_obs, scale, slope, k_rep, rho0, b, planner)
-                for a in range(d):
-                    acc[a] += away * normal[a] + toward * (rel[a] / safe)
+                away, toward, u = _weights(r_obs, scale, slope, k_rep, rho0_inv, b, planner)
+                _add(acc, away, normal, toward, unit)
                 u_rep += u
         for p in range(n_poly):
-            r_obs = poly_rho(P, i, edge, ptr, p)
+            r_obs, u, scale, slope = _polygon(P, i, edge, ptr, nearest, p, safe, scale, slope,
+                                              fp, planner, work)  # fmt: skip
             best = min(best, r_obs)
-            if r_obs < rho0:
-                if scale < 0:
-                    scale, slope = _powers(safe, b, planner)
-                u_rep += _polygon_elements(P, i, edge, ptr, nearest, p, r_obs, safe, scale,
-                                           slope, fp, planner, work)  # fmt: skip
+            u_rep += u
         if best >= rho0 and culled:  # none within rho0: the nearest is farther
             best = clearance(P, i, obs, cell, buf)
         for a in range(d):

@@ -181,7 +181,7 @@ def edge_gap(P, i, edge, e):
 
 
 @lean
-def _poly_inside(P, i, edge, ptr, p):
+def poly_inside(P, i, edge, ptr, p):
     """Even-odd rule for ``P[i]`` and polygon ``p`` (as :meth:`Polygon._inside`)."""
     pa, pb = edge[EDGE_A], edge[EDGE_B]
     x, y = P[i, 0], P[i, 1]
@@ -212,7 +212,7 @@ def poly_rho(P, i, edge, ptr, p):
     """Signed distance of ``P[i]`` to polygon ``p`` (as :meth:`Polygon.signed_distance`)."""
     d2, _, _ = _poly_nearest(P, i, edge, ptr, p)
     dist = np.sqrt(d2)
-    return -dist if _poly_inside(P, i, edge, ptr, p) else dist
+    return -dist if poly_inside(P, i, edge, ptr, p) else dist
 
 
 @inline
@@ -250,7 +250,7 @@ def poly_normal(P, i, edge, ptr, p, normal):
     """``grad rho`` of polygon ``p`` at ``P[i]`` into ``normal`` (as :meth:`Polygon.normal`)."""
     d2, g0, g1 = _poly_nearest(P, i, edge, ptr, p)
     dist = np.sqrt(d2)
-    sign = -1.0 if _poly_inside(P, i, edge, ptr, p) else 1.0
+    sign = -1.0 if poly_inside(P, i, edge, ptr, p) else 1.0
     v0 = P[i, 0] - (P[i, 0] - g0)  # the point minus its foot, as numpy computes it
     v1 = P[i, 1] - (P[i, 1] - g1)
     normal[0] = sign * (v0 / dist) if dist > 0 else 0.0
@@ -315,7 +315,9 @@ def sort_small(buf, count):
         buf[f + 1] = v
 
 
-@lean
+# Inlined: in a sight line's tracing a call passing the obstacle tuple cost about as much as
+# the polygon distance it asked for (the kernel of a trap run took 9 % less inlined).
+@inline
 def clearance(P, i, obs, c, buf):
     """Smallest signed distance of ``P[i]`` to any obstacle (as :meth:`World.clearance`):
     the polygons, then every circle and box without the grid (or from outside it; plain
@@ -399,7 +401,7 @@ def _poly_crossed(p, q, edge, ptr, poly):
             boxes = boxes and lo_pq <= hi_ab and lo_ab <= hi_pq
         if o1 * o2 <= 0 and o3 * o4 <= 0 and boxes:
             return True
-    return _poly_inside(p.reshape(1, 2), 0, edge, ptr, poly)
+    return poly_inside(p.reshape(1, 2), 0, edge, ptr, poly)
 
 
 @lean

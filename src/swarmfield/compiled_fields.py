@@ -71,8 +71,12 @@ def _weights(r_obs, scale, slope, k_rep, rho0_inv, b, planner):
 
 
 @inline
-def _powers(safe, b, planner):
-    """``safe**b`` and ``safe**(b - 1)`` for ``aapf`` (1 and 1 for ``apf``, which has none)."""
+def _powers(rel, safe, b, planner, unit):
+    """``safe**b`` and ``safe**(b - 1)`` for ``aapf`` (1 and 1 for ``apf``, which has none),
+    and the unit vector from the target, ``rel / safe``, into ``unit``: what a point's
+    elements share, computed when its first element within ``rho0`` needs them."""
+    for a in range(rel.shape[0]):
+        unit[a] = rel[a] / safe
     if planner == 0:
         return 1.0, 1.0
     return safe**b, safe ** (b - 1.0)
@@ -86,7 +90,8 @@ def _add(rep, away, normal, toward, unit):
 
 
 #: Rows of the scratch of :func:`repulsions` (:func:`scratch`): the last ``P[i] - goal``,
-#: the unit vector from the target (``(P[i] - goal) / safe``, divided once a point), a
+#: the unit vector from the target (``(P[i] - goal) / safe``, divided once a point that has
+#: an element within ``rho0``), a
 #: normal, the two results of :func:`repulsion_at`, the growing sum.
 SCRATCH_ROWS = 5
 REL, UNIT, NORMAL, OUT, ACC = range(SCRATCH_ROWS)
@@ -124,7 +129,7 @@ def _polygon(P, i, edge, ptr, nearest, p, safe, scale, slope, fp, planner, work)
         if not r_obs < rho0:
             return r_obs, 0.0, scale, slope
         if scale < 0:
-            scale, slope = _powers(safe, b, planner)
+            scale, slope = _powers(work[REL], safe, b, planner, unit)
         poly_normal(P, i, edge, ptr, p, normal)
         away, toward, u = _weights(r_obs, scale, slope, k_rep, rho0_inv, b, planner)
         _add(acc, away, normal, toward, unit)
@@ -139,7 +144,7 @@ def _polygon(P, i, edge, ptr, nearest, p, safe, scale, slope, fp, planner, work)
             least = d2
         if d2 < rho0**2:
             if scale < 0:
-                scale, slope = _powers(safe, b, planner)
+                scale, slope = _powers(work[REL], safe, b, planner, unit)
             dist = np.sqrt(d2)
             normal[0] = sign * (g0 / dist) if dist > 0 else 0.0
             normal[1] = sign * (g1 / dist) if dist > 0 else 0.0
@@ -178,8 +183,6 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
             rel[a] = P[i, a] - goals[row, a]
             acc[a] = 0.0
         safe = max(norm(rel), RHO_G_FLOOR)
-        for a in range(d):
-            unit[a] = rel[a] / safe
         scale, slope = -1.0, 1.0  # safe**b and safe**(b - 1), once an element needs them
         if culled:  # the 3^d cells around the point, ascending (the order of the numpy sums)
             cell[:] = 0
@@ -198,7 +201,7 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
             best = min(best, r_obs)
             if r_obs < rho0:
                 if scale < 0:
-                    scale, slope = _powers(safe, b, planner)
+                    scale, slope = _powers(work[REL], safe, b, planner, unit)
                 if j < mc:
                     circle_normal(P, i, circ, j, normal)
                 else:

@@ -10,7 +10,8 @@ Prints, all measured in this run on this machine:
    then 2,000 seeded five-UAV variants of 4.1 Group 1 one by one and as one batch; then the
    trap benchmark's worlds (seed 0) with their escapes: ``dsa-aapf`` and ``sa-apf`` on 200
    worlds each as one compiled batch (the median, and the process's first batch, whose
-   recordings land in fresh memory), and numpy against compiled one by one on the first 10;
+   recordings may land in memory the process has not used yet), and numpy against compiled
+   one by one on the first 10;
 4. throughput in UAV-steps per second on seeded random worlds (``benchmarks/run.py``'s, built
    vectorized here), n UAVs among m circles, planner ``aapf``, for the compiled engine, the
    numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
@@ -169,9 +170,9 @@ def variants(count: int) -> list:
 
 def traps(count: int, repeats: int) -> None:
     """The trap worlds with escapes: batches of ``count`` worlds per escape planner (the
-    first batch of the process, whose recordings land in fresh memory, and the median of
-    ``repeats``), and the numpy engine against the compiled one on the first ten worlds, run
-    by run."""
+    first batch of the process, whose recordings may land in memory it has not used yet, and
+    the median of ``repeats``), and the numpy engine against the compiled one on the first ten
+    worlds, run by run."""
     from swarmfield import compiled
     from swarmfield.scenario import scenario_from_dict
     from swarmfield.simulate import simulate_numpy

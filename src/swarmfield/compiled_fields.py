@@ -91,8 +91,8 @@ def _add(rep, away, normal, toward, unit):
 
 #: Rows of the scratch of :func:`repulsions` (:func:`scratch`): the last ``P[i] - goal``,
 #: the unit vector from the target (``(P[i] - goal) / safe``, divided once a point that has
-#: an element within ``rho0``), a
-#: normal, the two results of :func:`repulsion_at`, the growing sum.
+#: an element within ``rho0``), a normal, the two results of :func:`repulsion_at`, the
+#: growing sum.
 SCRATCH_ROWS = 5
 REL, UNIT, NORMAL, OUT, ACC = range(SCRATCH_ROWS)
 

@@ -97,13 +97,12 @@ def rng_words(rng: np.random.Generator) -> np.ndarray:
 #: Rows of the escape's vector scratch (``probe[2]``, :func:`probe`): a point of a traced
 #: segment, the end of a step ahead, a follower's slot, a UAV less its trap point, a surface
 #: normal and the outward unit vector, a steered heading, an escaping UAV's force, and the
-#: attraction and repulsion at the end of the leader's look-ahead, the look-ahead's point and
-#: its last :data:`LOOK_PAST` points (rows ``PAST ... PAST + LOOK_PAST - 1``).
+#: attraction and repulsion at the end of the leader's look-ahead, the look-ahead's force, its
+#: point and its last :data:`LOOK_PAST` points (rows ``PAST ... PAST + LOOK_PAST - 1``).
 LOOK_PAST = 5
-VECTOR_ROWS = 11 + LOOK_PAST
-HERE, AHEAD, SLOT, REL_TRAP, NORMAL, OUTWARD, STEERED, FORCE, LOOK_ATT, LOOK_REP, POINT, PAST = (
-    range(12)
-)
+VECTOR_ROWS = 12 + LOOK_PAST
+(HERE, AHEAD, SLOT, REL_TRAP, NORMAL, OUTWARD, STEERED, FORCE, LOOK_ATT, LOOK_REP, LOOK_FORCE,
+ POINT, PAST) = range(13)  # fmt: skip
 #: Rows of ``probe[3]``: whether each UAV stalled this step, the UAVs due an iteration.
 MARK_ROWS = 2
 STALLED, DUE = range(MARK_ROWS)
@@ -408,7 +407,7 @@ def _look_ahead(X, goal, field_args, efp, eip, tmp, att, rep):
     _, _, obs, fp, ip, h, tau = field_args
     cell, buf, vec, _, work = tmp
     d = X.shape[1]
-    P = vec[POINT : POINT + 1]
+    P, force = vec[POINT : POINT + 1], vec[LOOK_FORCE]
     for a in range(d):
         P[0, a] = X[0, a]
         vec[PAST, a] = X[0, a]
@@ -418,13 +417,12 @@ def _look_ahead(X, goal, field_args, efp, eip, tmp, att, rep):
     for moves in range(1, eip[LOOKAHEAD_STEPS] + 1):
         zone = own_field(P, 0, goal, h[0], tau[0], obs, fp, ip, cell, buf, work, att, rep)
         away = distance(P[0], goal) > efp[GOAL_MARGIN]
-        size = 0.0
         for a in range(d):
-            size += (att[a] + rep[a]) * (att[a] + rep[a])
-        size = np.sqrt(size)
+            force[a] = att[a] + rep[a]
+        size = norm(force)
         row = PAST + moves % LOOK_PAST
         for a in range(d):
-            P[0, a] += efp[STEP] * ((att[a] + rep[a]) / size if size > 0 else 0.0)
+            P[0, a] += efp[STEP] * (force[a] / size if size > 0 else 0.0)
             vec[row, a] = P[0, a]
         stalled = moves >= 4 and distance(P[0], vec[PAST + (moves - 4) % LOOK_PAST]) < efp[STEP]
         hit = stalled and zone and away

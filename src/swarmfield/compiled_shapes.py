@@ -134,8 +134,8 @@ def distance(u, v):
     return np.sqrt(s)
 
 
-# The distance helpers below are inlined: a call with array arguments cost 14-38 ns here,
-# three to nine times the distance it computes.
+# The circle and box helpers below are inlined: a call with array arguments cost 14-38 ns
+# here, three to nine times the distance it computes.
 
 
 @inline
@@ -459,10 +459,7 @@ def segment_clear(p, q, keep, obs, cell, buf, here):
     if keep == 0.0:
         return not crossed(p, q, obs)
     d = p.shape[0]
-    length = 0.0
-    for a in range(d):
-        length += (q[a] - p[a]) * (q[a] - p[a])
-    length = np.sqrt(length)
+    length = distance(q, p)
     least = SEGMENT_LEAST_ADVANCE * keep
     done = 0.0
     while True:

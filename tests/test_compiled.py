@@ -25,7 +25,6 @@ sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
 from scale import world
 
 SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
-STILL = [name for name in SHIPPED if name != "example-moving"]
 
 
 def assert_same_run(scenario):
@@ -52,8 +51,8 @@ CHAOTIC = {"example-3d-trap", "paper-4.3-bottom-open", "paper-4.3-left-open"}
 
 
 @pytest.mark.parametrize("planner", ["apf", "aapf"])
-@pytest.mark.parametrize("name", STILL)
-def test_every_still_shipped_scenario_runs_the_same(name, planner):
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_scenario_runs_the_same(name, planner):
     sets = [f"planner.name={planner}", "sim.t_max=3"]
     sc = load_scenario(SCENARIOS / f"{name}.yaml", sets)
     assert compiled.unsupported(sc) is None
@@ -158,11 +157,10 @@ def test_auto_picks_the_compiled_engine_only_where_it_can():
         simulate(load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.engine=numpy"])).engine
         == "numpy"
     )
-    moving = load_scenario(
-        SCENARIOS / "example-moving.yaml", ["sim.t_max=0.01", "planner.separation=null"]
-    )
-    assert "moves" in compiled.unsupported(moving)
-    assert simulate(moving).engine == "numpy"
+    orca = load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["planner.name=orca", "uavs.v_max=5"])
+    assert "orca is not compiled" in compiled.unsupported(orca) and not compiled.chosen(orca)
+    moving = load_scenario(SCENARIOS / "example-moving.yaml", ["sim.t_max=0.01"])
+    assert simulate(moving).engine == "compiled"
     trap = load_scenario(SCENARIOS / "example-3d-trap.yaml", ["sim.t_max=0.01"])
     assert simulate(trap).engine == "compiled"
 
@@ -171,7 +169,6 @@ def test_auto_picks_the_compiled_engine_only_where_it_can():
     ("name", "sets", "reason"),
     [
         ("paper-4.1-group1.yaml", ["planner.name=orca", "uavs.v_max=5"], "orca is not compiled"),
-        ("example-moving.yaml", ["planner.name=aapf", "planner.separation=null"], "moves"),
     ],
 )
 def test_compiled_engine_refuses_what_it_does_not_cover(name, sets, reason):
@@ -265,12 +262,12 @@ def _identical(a, b):
 
 
 def _batch_scenarios():
-    """Every still shipped scenario under apf and aapf (short), and seeded forests of 3 to 12
-    UAVs: UAV counts, dimensions and stops of every kind in one batch."""
+    """Every shipped scenario under apf and aapf (short), and seeded forests of 3 to 12 UAVs:
+    UAV counts, dimensions, moving obstacles and stops of every kind in one batch."""
     from swarmfield.worlds import generate
 
     out = []
-    for name in STILL:
+    for name in SHIPPED:
         for planner in ("apf", "aapf"):
             sets = [f"planner.name={planner}", "sim.t_max=0.3"]
             out.append(load_scenario(SCENARIOS / f"{name}.yaml", sets))
@@ -312,7 +309,10 @@ def test_simulate_batch_mixes_engines_in_input_order():
     from swarmfield.simulate import simulate_batch
 
     names = ["paper-4.1-group1", "example-moving", "example-open"]
-    scenarios = [load_scenario(SCENARIOS / f"{n}.yaml", ["sim.t_max=0.05"]) for n in names]
+    scenarios = [
+        load_scenario(SCENARIOS / f"{n}.yaml", ["sim.t_max=0.05", f"sim.engine={engine}"])
+        for n, engine in zip(names, ["auto", "numpy", "auto"], strict=True)
+    ]
     assert [compiled.chosen(sc) for sc in scenarios] == [True, False, True]
     told: list[int] = []
     results = simulate_batch(scenarios, on_result=lambda i, r: told.append(i))
@@ -325,8 +325,8 @@ def test_simulate_batch_mixes_engines_in_input_order():
 
 
 def test_a_batch_refuses_what_the_engine_does_not_compile():
-    sc = load_scenario(SCENARIOS / "example-moving.yaml")
-    with pytest.raises(ScenarioError, match=r"obstacles\[0\] moves"):
+    sc = load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["planner.name=orca", "uavs.v_max=5"])
+    with pytest.raises(ScenarioError, match="planner orca is not compiled"):
         compiled.simulate_batch([sc])
 
 

@@ -11,22 +11,22 @@ hold every shipped scenario it covers and seeded trap worlds to 1e-9). Compiled 
 per-call overhead, which is where a five-UAV step's time goes in numpy.
 
 What it covers is :func:`unsupported`'s complement: every field planner (``apf``, ``aapf``,
-``sa-apf``, ``dsa-aapf``, every escape option, UAV-UAV separation) among still circles,
-spheres, boxes and polygons. Moving obstacles run in numpy; ``sim.engine: auto`` picks this
-engine whenever it can. Compiled functions are cached on disk (numba ``cache=True``), so only
-the first process after an install pays the compilation (``benchmarks/scale.py`` measures
-both). The kernels called every step allocate nothing and run without numba's reference
-counting (:func:`swarmfield.compiled_shapes.lean`): :func:`_run` makes their scratch once.
-From :data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads;
-:func:`simulate_batch` runs many scenarios side by side on the threads (the kernel releases the
-GIL). See ``docs/engines.md``.
+``sa-apf``, ``dsa-aapf``, every escape option, UAV-UAV separation) among circles, spheres,
+boxes and polygons, still or moving (:mod:`swarmfield.compiled_motion` moves them to each
+step's start and end); ``sim.engine: auto`` picks this engine whenever it can. Compiled
+functions are cached on disk (numba ``cache=True``), so only the first process after an
+install pays the compilation (``benchmarks/scale.py`` measures both). The kernels called
+every step allocate nothing and run without numba's reference counting
+(:func:`swarmfield.compiled_shapes.lean`): :func:`_run` makes their scratch once. From
+:data:`PARALLEL_FROM` UAVs on, the field of a step is computed on all threads;
+:func:`simulate_batch` runs many scenarios side by side on the threads (the kernel releases
+the GIL). See ``docs/engines.md``.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import contextlib
-import functools
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -61,6 +61,7 @@ from swarmfield.compiled_fields import (
     separation,
     targets,
 )
+from swarmfield.compiled_motion import TIMES, motion_arrays, place, step_times
 from swarmfield.compiled_shapes import clearance as point_clearance
 from swarmfield.compiled_shapes import crossed as segment_crossed
 from swarmfield.compiled_shapes import inline, jit, lean, n_obstacles, norm, obstacle_arrays
@@ -105,9 +106,6 @@ def unsupported(scenario: Scenario) -> str | None:
     name = scenario.planner.name
     if name not in PLANNER_CODES:
         return f"planner {name} is not compiled (only {', '.join(PLANNER_CODES)})"
-    for k, o in enumerate(scenario.obstacles):
-        if o.motion is not None:
-            return f"obstacles[{k}] moves (not compiled)"
     return None
 
 
@@ -196,7 +194,7 @@ def _control(force, gamma, ip, u):
 @jit
 def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
          V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
-         rec_force, rec_goals, rec_zone, es, efp, eip, starts, k_stop):  # fmt: skip
+         rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, k_stop):  # fmt: skip
     """Steps from ``counters[0]`` until a stop or step ``k_stop``; state arrays change in
     place. ``counters``: step, frames kept, obstacle entries, body entries, stop code, two
     details, whether smoothing and bodies have a past, and 1 when the run paused for room
@@ -207,26 +205,26 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     n, d = X.shape
     ws = (np.empty((n, d)), np.empty(n), np.empty(n, dtype=np.bool_), np.empty((n, d)),
           np.empty((n, d)), np.empty((n, d)), np.empty((n, d)), np.zeros((n, d)),
-          np.empty((n, d)), np.empty((2, d)))  # fmt: skip
+          np.empty((n, d)), np.empty((2, d)), np.empty(n))  # fmt: skip
     scr = field_scratch(n, d, ip[CHUNKS], n_obstacles(obs))
     cell = np.zeros(3, dtype=np.int64)
     tmp = esc.probe(cell, scr[1][0], n, d)
     keep = np.ones(lap[1].shape[0], dtype=np.bool_)
     _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
            V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
-           rec_force, rec_goals, rec_zone, es, efp, eip, starts, k_stop, ws, scr, tmp,
+           rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, k_stop, ws, scr, tmp,
            keep)  # fmt: skip
 
 
 @lean
 def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi,
            path, V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X,
-           rec_u, rec_force, rec_goals, rec_zone, es, efp, eip, starts, k_stop, ws, scr, tmp,
-           keep):  # fmt: skip
+           rec_u, rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, k_stop, ws, scr,
+           tmp, keep):  # fmt: skip
     """The steps of :func:`_run` with its scratch: ``ws`` the per-UAV arrays of a step (and
     two spare vectors), ``scr`` the field's, ``tmp`` the escape's, ``keep`` the links'."""
     n, d = X.shape
-    goals, clearance, in_zone, att, rep, resultant, u, others, dX, spare = ws
+    goals, clearance, in_zone, att, rep, resultant, u, others, dX, spare, ahead = ws
     cell, buf = tmp[0], tmp[1]
     change, end = spare[0], spare[1:2]
     dt, tol, alpha, max_step, min_clear = fp[DT], fp[TOL], fp[ALPHA], fp[MAX_STEP], fp[MIN_CLEAR]
@@ -237,6 +235,7 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
         reach = max(reach, 2.0 * radii[i])
     n_obst = n_obstacles(obs)
     escape = eip[esc.ON] == 1
+    moving = mo[TIMES].shape[0] > 0
     field_args = (offsets, lap, obs, fp, ip, h, tau)
     restart = es[esc.FLAGS][:, esc.RESTART]
     while counters[0] < k_stop:
@@ -244,6 +243,8 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
         if escape and es[esc.COUNTS][esc.N_EVENTS] + n > es[esc.EV_INT].shape[0]:
             counters[9] = 1
             return
+        if moving:
+            place(obs, mo, k)
         targets(X, goal, offsets, es[esc.FLAGS][:, esc.FOLLOWING], es[esc.VECTORS][esc.TRAIL_POINT],
                 goals)  # fmt: skip
         cut = escape and esc.suspended(X, es, eip, lap, obs, keep, tmp)
@@ -338,6 +339,13 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
             counters[4] = status
             reals[1] = deviation
             return
+        # Steps are checked against the obstacles where they are when the step ends.
+        clear = clearance
+        if moving and n_obst > 0:
+            place(obs, mo, k + 1)
+            for i in range(n):
+                ahead[i] = point_clearance(X, i, obs, cell, buf)
+            clear = ahead
         big = 0.0
         for i in range(n):
             for a in range(d):
@@ -347,20 +355,20 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
             # Most steps are shorter than the room they have: tested here, the guard's call
             # (not inlined, so costly) is made only for the others.
             level = min_clear + radii[i]
-            if min_clear >= 0 and norm(dX[i]) > clearance[i] - _floor(clearance[i], level):
-                _guard(X[i], dX[i], clearance[i], level, obs, cell, buf, end)
+            if min_clear >= 0 and norm(dX[i]) > clear[i] - _floor(clear[i], level):
+                _guard(X[i], dX[i], clear[i], level, obs, cell, buf, end)
             for a in range(d):
                 big = max(big, abs(dX[i, a]))
         least = np.inf
         for i in range(n):
             crossed[i] = False
-            least = min(least, clearance[i])
+            least = min(least, clear[i])
         if n_obst > 0 and not big * np.sqrt(d) < least:
             for i in range(n):
                 step2 = 0.0
                 for a in range(d):
                     step2 += dX[i, a] * dX[i, a]
-                if step2 >= clearance[i] * clearance[i] and clearance[i] > 0:
+                if step2 >= clear[i] * clear[i] and clear[i] > 0:
                     for a in range(d):
                         end[0, a] = X[i, a] + dX[i, a]
                     if segment_crossed(X[i], end[0], obs) and (
@@ -485,20 +493,11 @@ def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
         np.zeros(n) if v_max is None else v_max, np.zeros(n) if a_max is None else a_max,
         lo, hi, path, V, smoothed, inside_before, crossed, X_before, counters, reals,
         rec["k"], rec["X"], rec["u"], rec["force"], rec["goals"], rec["in_zone"], es, efp, eip,
-        starts,
+        starts, motion_arrays(scenario, obs),
     )  # fmt: skip
     assert args[PATH] is path and args[COUNTERS] is counters and args[REALS] is reals
     assert args[ESCAPE] is es
     return _Run(scenario, args, rec, max_steps)
-
-
-@functools.lru_cache(maxsize=8)
-def _frame_times(dt: float, every: int, max_steps: int) -> np.ndarray:
-    """The times of the steps ``0, every, 2 every, ...`` up to ``max_steps``, as the numpy
-    engine records them (``round(k * dt, 12)``), computed once for a batch of runs."""
-    times = np.array([round(k * dt, 12) for k in range(0, max_steps + 1, every)])
-    times.flags.writeable = False
-    return times
 
 
 def _result(run: _Run, wall: float) -> Result:
@@ -519,7 +518,7 @@ def _result(run: _Run, wall: float) -> Result:
     else:
         status, message = describe_stop("velocity" if code == BAD_VELOCITY else "blew_up", t, k)
     steps = rec["k"][:kept]
-    times = _frame_times(sim.dt, sim.record_every, run.max_steps)[steps // sim.record_every]
+    times = step_times(sim.dt, sim.record_every, run.max_steps)[steps // sim.record_every]
     for f in np.flatnonzero(steps % sim.record_every):  # the frame of a stop between two
         times[f] = round(int(steps[f]) * sim.dt, 12)
     return Result(

@@ -33,8 +33,8 @@ except ImportError:  # pragma: no cover - exercised where the extra is absent
 #: The modules whose code or constants the compiled kernels hold.
 KERNEL_SOURCES = (
     "compiled.py", "compiled_shapes.py", "compiled_fields.py", "compiled_escape.py",
-    "simulate.py", "escape.py", "geometry.py", "fields/_pairs.py", "fields/aapf.py",
-    "fields/separation.py",
+    "compiled_motion.py", "simulate.py", "escape.py", "geometry.py", "fields/_pairs.py",
+    "fields/aapf.py", "fields/separation.py",
 )  # fmt: skip
 
 
@@ -475,11 +475,11 @@ def segment_clear(p, q, keep, obs, cell, buf, here):
 
 
 def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, ...]:
-    """The still obstacles of ``scenario`` as the kernels' tuple (positions named by this
+    """The obstacles of ``scenario`` at ``t = 0`` as the kernels' tuple (positions named by this
     module's constants): circles (centre and radius per row), boxes (centres, half sizes,
     lows and highs), the polygons' edges (start and end vertices, edge vectors, squared
     lengths), each polygon's first edge, the polygon field (0 ``edges`` or 1 ``nearest``)
-    and the grid of the circles and boxes (:func:`grid`)."""
+    and the grid of the circles and boxes (:func:`grid`; not in use where obstacles move)."""
     d, rho0 = scenario.dim, scenario.planner.rho0
     shapes = scenario.world.shapes
     circles = [s for s in shapes if isinstance(s, Circles)]
@@ -494,7 +494,7 @@ def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, ...]:
     centres = np.vstack([c for c, _ in spheres]) if spheres else np.zeros((0, d))
     radii = np.concatenate([r for _, r in spheres]) if spheres else np.zeros(0)
     m = centres.shape[0]
-    culled = m >= 2 and scenario.n * m > geometry.DENSE_PAIRS
+    culled = m >= 2 and scenario.n * m > geometry.DENSE_PAIRS and not scenario.world.moving
     edges = [(s._a, s._b, s._ab, s._ab2) for s in polygons]
     pa, pb, pab, pab2 = (
         (np.vstack([e[k] for e in edges]) if k < 3 else np.concatenate([e[k] for e in edges]))

@@ -418,11 +418,18 @@ class Contacts:
     clearance: np.ndarray
 
 
+#: The order in which :meth:`World.query` visits the shapes, kind by kind (stable within a
+#: kind), so each UAV's elements are summed in the order the compiled engine sums them.
+KIND_ORDER = (Circles, Boxes, Polygon)
+
+
 class World:
     """The obstacles of a scenario.
 
     Every query answers for the obstacles where they are at ``t = 0``; a world with moving
-    obstacles gives its state at any other time with :meth:`at`.
+    obstacles gives its state at any other time with :meth:`at`. Obstacles are numbered in
+    scenario order; :attr:`kind_order` lists the shapes circles first, then boxes, then
+    polygons.
 
     Parameters
     ----------
@@ -441,6 +448,9 @@ class World:
         counts = [s.count for s in self.shapes]
         self.offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
         self.n_obstacles = int(self.offsets[-1])
+        self.kind_order = [
+            k for kind in KIND_ORDER for k, s in enumerate(self.shapes) if isinstance(s, kind)
+        ]
         self._snapshots: dict[float, World] = {}
         self._indexes: dict[int, SphereIndex] = {}
 
@@ -534,14 +544,16 @@ class World:
         """Repulsion elements with ``rho < radius``, their normals, and every UAV's clearance.
 
         Each shape is answered densely or through its k-d tree (:meth:`_index`); the two give
-        the same elements in the same order. A UAV's clearance comes from its pairs when it
-        has one (the nearest obstacle is then among them), else from a nearest search.
+        the same elements in the same order. Shapes come in :attr:`kind_order`. A UAV's
+        clearance comes from its pairs when it has one (the nearest obstacle is then among
+        them), else from a nearest search.
         """
         n = X.shape[0]
         uav, obstacle, dist, normal = [], [], [], []
         clearance = np.full(n, np.inf)
         uavs = None
-        for k, (shape, offset) in enumerate(zip(self.shapes, self.offsets, strict=False)):
+        for k in self.kind_order:
+            shape, offset = self.shapes[k], self.offsets[k]
             index = self._index(k, n)
             if index is None:
                 rho = shape.signed_distance(X)

@@ -305,6 +305,22 @@ def test_a_batch_paused_often_or_on_one_thread_is_the_same(monkeypatch):
     assert seen == list(range(1, len(scenarios) + 1))  # told as each run finishes
 
 
+def test_runs_of_one_size_on_a_thread_share_no_recording():
+    """A batch thread writes each run into its previous run's recording arrays (same
+    size); every result still holds its own copy, equal to the run alone."""
+    sets = ["sim.t_max=0.3"]
+    scenarios = [
+        load_scenario(SCENARIOS / "paper-4.2-complex.yaml", [*sets, f"planner.name={name}"])
+        for name in ("apf", "aapf", "sa-apf", "dsa-aapf")
+    ]
+    with compiled.one_thread():
+        batch = compiled.simulate_batch(scenarios)
+    for k, (sc, got) in enumerate(zip(scenarios, batch, strict=True)):
+        _identical(got, compiled.simulate_compiled(sc))
+        for other in batch[k + 1 :]:
+            assert not np.shares_memory(got.X, other.X)
+
+
 def test_simulate_batch_mixes_engines_in_input_order():
     from swarmfield.simulate import simulate_batch
 

@@ -165,6 +165,16 @@ def _guard(x, dx, clear, level, obs, cell, buf, here):
         dx[a] = dx[a] * scale
 
 
+@lean
+def _ahead(X, obs, mo, k, clearance, cell, buf):
+    """Move the obstacles to step ``k``, where the step that ends there is checked (the
+    guard and the exact segment test), and the UAVs' clearances to them into ``clearance``
+    (the step's own are not read again)."""
+    place(obs, mo, k)
+    for i in range(X.shape[0]):
+        clearance[i] = point_clearance(X, i, obs, cell, buf)
+
+
 @jit
 def _overlaps(X, radii, reach, before, X_before):
     """New body overlaps at ``X`` (pairs not overlapping at ``X_before``) and the first pair
@@ -205,7 +215,7 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     n, d = X.shape
     ws = (np.empty((n, d)), np.empty(n), np.empty(n, dtype=np.bool_), np.empty((n, d)),
           np.empty((n, d)), np.empty((n, d)), np.empty((n, d)), np.zeros((n, d)),
-          np.empty((n, d)), np.empty((2, d)), np.empty(n))  # fmt: skip
+          np.empty((n, d)), np.empty((2, d)))  # fmt: skip
     scr = field_scratch(n, d, ip[CHUNKS], n_obstacles(obs))
     cell = np.zeros(3, dtype=np.int64)
     tmp = esc.probe(cell, scr[1][0], n, d)
@@ -224,7 +234,7 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
     """The steps of :func:`_run` with its scratch: ``ws`` the per-UAV arrays of a step (and
     two spare vectors), ``scr`` the field's, ``tmp`` the escape's, ``keep`` the links'."""
     n, d = X.shape
-    goals, clearance, in_zone, att, rep, resultant, u, others, dX, spare, ahead = ws
+    goals, clearance, in_zone, att, rep, resultant, u, others, dX, spare = ws
     cell, buf = tmp[0], tmp[1]
     change, end = spare[0], spare[1:2]
     dt, tol, alpha, max_step, min_clear = fp[DT], fp[TOL], fp[ALPHA], fp[MAX_STEP], fp[MIN_CLEAR]
@@ -339,13 +349,8 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
             counters[4] = status
             reals[1] = deviation
             return
-        # Steps are checked against the obstacles where they are when the step ends.
-        clear = clearance
         if moving and n_obst > 0:
-            place(obs, mo, k + 1)
-            for i in range(n):
-                ahead[i] = point_clearance(X, i, obs, cell, buf)
-            clear = ahead
+            _ahead(X, obs, mo, k + 1, clearance, cell, buf)
         big = 0.0
         for i in range(n):
             for a in range(d):
@@ -355,20 +360,20 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
             # Most steps are shorter than the room they have: tested here, the guard's call
             # (not inlined, so costly) is made only for the others.
             level = min_clear + radii[i]
-            if min_clear >= 0 and norm(dX[i]) > clear[i] - _floor(clear[i], level):
-                _guard(X[i], dX[i], clear[i], level, obs, cell, buf, end)
+            if min_clear >= 0 and norm(dX[i]) > clearance[i] - _floor(clearance[i], level):
+                _guard(X[i], dX[i], clearance[i], level, obs, cell, buf, end)
             for a in range(d):
                 big = max(big, abs(dX[i, a]))
         least = np.inf
         for i in range(n):
             crossed[i] = False
-            least = min(least, clear[i])
+            least = min(least, clearance[i])
         if n_obst > 0 and not big * np.sqrt(d) < least:
             for i in range(n):
                 step2 = 0.0
                 for a in range(d):
                     step2 += dX[i, a] * dX[i, a]
-                if step2 >= clear[i] * clear[i] and clear[i] > 0:
+                if step2 >= clearance[i] * clearance[i] and clearance[i] > 0:
                     for a in range(d):
                         end[0, a] = X[i, a] + dX[i, a]
                     if segment_crossed(X[i], end[0], obs) and (
@@ -417,10 +422,13 @@ class _Run:
 PATH, COUNTERS, REALS, ESCAPE = 15, 21, 22, 29
 
 
-def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
+def _prepare(
+    scenario: Scenario, threads: bool = True, spare: dict[str, np.ndarray] | None = None
+) -> _Run:
     """The kernel's arguments for ``scenario``, recording arrays allocated at their final
-    size. ``threads=False`` keeps each step's field on one thread (a batch runs its
-    scenarios on the threads instead)."""
+    size (or ``spare``'s, a finished run's, when they have that size). ``threads=False``
+    keeps each step's field on one thread (a batch runs its scenarios on the threads
+    instead)."""
     check(scenario)
     sim, p = scenario.sim, scenario.planner
     X = scenario.start.copy()
@@ -467,14 +475,11 @@ def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
         dtype=np.int64,
     )
     frames = max_steps // sim.record_every + 2
-    rec = {
-        "k": np.empty(frames, dtype=np.int64),
-        "X": np.empty((frames, n, d)),
-        "u": np.empty((frames, n, d)),
-        "force": np.empty((frames, n, d)),
-        "goals": np.empty((frames, n, d)),
-        "in_zone": np.empty((frames, n), dtype=bool),
-    }
+    rec = (
+        spare
+        if spare is not None and spare["X"].shape == (frames, n, d)
+        else _recording(frames, n, d)
+    )
     lo, hi = scene_box(scenario)
     path = np.zeros(n)
     V, smoothed, X_before = np.zeros((n, d)), np.zeros((n, d)), np.zeros((n, d))
@@ -498,6 +503,18 @@ def _prepare(scenario: Scenario, threads: bool = True) -> _Run:
     assert args[PATH] is path and args[COUNTERS] is counters and args[REALS] is reals
     assert args[ESCAPE] is es
     return _Run(scenario, args, rec, max_steps)
+
+
+def _recording(frames: int, n: int, d: int) -> dict[str, np.ndarray]:
+    """Recording arrays for ``frames`` frames of ``n`` UAVs in ``d`` dimensions."""
+    return {
+        "k": np.empty(frames, dtype=np.int64),
+        "X": np.empty((frames, n, d)),
+        "u": np.empty((frames, n, d)),
+        "force": np.empty((frames, n, d)),
+        "goals": np.empty((frames, n, d)),
+        "in_zone": np.empty((frames, n), dtype=bool),
+    }
 
 
 def _result(run: _Run, wall: float) -> Result:
@@ -607,6 +624,12 @@ def one_thread() -> Iterator[None]:
 BATCH_PAUSE_UAV_STEPS = 100_000
 
 
+#: Each batch thread's last recording arrays, which its next run of the same size writes into
+#: (a result holds copies): new ones cost a run the memory mapping and page faults of fresh
+#: memory, and their release a second mapping call that interrupts the other threads.
+_spare = threading.local()
+
+
 def _alone(scenario: Scenario, stop_flag: threading.Event) -> Result | None:
     """One run of a batch, on the calling thread: prepared, stepped to its stop
     :data:`BATCH_PAUSE_UAV_STEPS` UAV-steps at a time (the kernel releases the GIL, so runs
@@ -615,14 +638,16 @@ def _alone(scenario: Scenario, stop_flag: threading.Event) -> Result | None:
     if stop_flag.is_set():
         return None
     wall0 = time.perf_counter()
-    run = _prepare(scenario, threads=False)
+    run = _prepare(scenario, threads=False, spare=getattr(_spare, "rec", None))
     pause = max(1, BATCH_PAUSE_UAV_STEPS // max(scenario.n, 1))
     stop = 0
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         while run.running and stop <= run.max_steps and not stop_flag.is_set():
             stop = min(stop + pause, run.max_steps + 1)
             _advance(run, stop)
-    return _result(run, time.perf_counter() - wall0)
+    result = _result(run, time.perf_counter() - wall0)
+    _spare.rec = run.rec
+    return result
 
 
 def simulate_batch(

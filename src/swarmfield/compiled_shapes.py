@@ -79,6 +79,9 @@ CENTRE, HALF, LOW, HIGH = range(4)
 #: Rows of ``EDGE``: start vertices, end vertices, edge vectors, squared lengths (repeated
 #: across the columns).
 EDGE_A, EDGE_B, EDGE_AB, EDGE_AB2 = range(4)
+#: The grid of a world measured without one (:func:`grid`'s layout: one empty cell, not in
+#: use); shared, as nothing writes to a grid.
+NO_GRID = (np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0]), np.array([1, 1, 1, 0, 0], dtype=np.int64))
 #: Positions in ``GRIDF`` after the origin's three: cell size, largest radius, in use.
 CELL, R_MAX, GRID_ON = range(3, 6)
 #: Where the cell starts begin in ``GRIDI`` (after the cells per axis; the obstacle indices
@@ -485,34 +488,36 @@ def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, ...]:
     circles = [s for s in shapes if isinstance(s, Circles)]
     boxes = [s for s in shapes if isinstance(s, Boxes)]
     polygons = [s for s in shapes if isinstance(s, Polygon)]
-    cc = np.vstack([s.centers for s in circles]) if circles else np.zeros((0, d))
-    cr = np.concatenate([s.radii for s in circles]) if circles else np.zeros(0)
-    lows = np.vstack([s.lows for s in boxes]) if boxes else np.zeros((0, d))
-    highs = np.vstack([s.highs for s in boxes]) if boxes else np.zeros((0, d))
-    bc, bh = (lows + highs) / 2, (highs - lows) / 2
-    spheres = [s.spheres() for s in [*circles, *boxes]]  # polygons are measured apart
-    centres = np.vstack([c for c, _ in spheres]) if spheres else np.zeros((0, d))
-    radii = np.concatenate([r for _, r in spheres]) if spheres else np.zeros(0)
-    m = centres.shape[0]
-    culled = m >= 2 and scenario.n * m > geometry.DENSE_PAIRS and not scenario.world.moving
-    edges = [(s._a, s._b, s._ab, s._ab2) for s in polygons]
-    pa, pb, pab, pab2 = (
-        (np.vstack([e[k] for e in edges]) if k < 3 else np.concatenate([e[k] for e in edges]))
-        if edges
-        else (np.zeros((0, d)) if k < 3 else np.zeros(0))
-        for k in range(4)
+    circ = _rows([np.hstack([s.centers, s.radii[:, None]]) for s in circles], (0, d + 1))
+    lows = _rows([s.lows for s in boxes], (0, d))
+    highs = _rows([s.highs for s in boxes], (0, d))
+    box = np.stack([(lows + highs) / 2, (highs - lows) / 2, lows, highs])
+    edge = np.stack(
+        [_rows([getattr(s, k) for s in polygons], (0, d)) for k in ("_a", "_b", "_ab")]
+        + [np.repeat(_rows([s._ab2 for s in polygons], (0,))[:, None], d, axis=1)]
     )
-    pptr = np.concatenate([[0], np.cumsum([s.vertices.shape[0] for s in polygons])])
+    pptr = np.zeros(len(polygons) + 1, dtype=np.int64)
+    pptr[1:] = np.cumsum([s.vertices.shape[0] for s in polygons])
     field = np.array([int(scenario.planner.polygon_field == "nearest")], dtype=np.int64)
-    circ = np.hstack([cc, cr[:, None]])
-    box = np.stack([bc, bh, lows, highs])
-    edge = np.stack([pa, pb, pab, np.repeat(pab2[:, None], pa.shape[1], axis=1)])
-    return (circ, box, edge, pptr.astype(np.int64), field, *grid(centres, radii, rho0, culled))
+    m = circ.shape[0] + box.shape[1]  # polygons are measured apart
+    culled = m >= 2 and scenario.n * m > geometry.DENSE_PAIRS and not scenario.world.moving
+    if culled:
+        spheres = [s.spheres() for s in [*circles, *boxes]]
+        centres = np.vstack([c for c, _ in spheres])
+        radii = np.concatenate([r for _, r in spheres])
+        return (circ, box, edge, pptr, field, *grid(centres, radii, rho0))
+    return (circ, box, edge, pptr, field, *NO_GRID)
 
 
-def grid(
-    centres: np.ndarray, radii: np.ndarray, rho0: float, culled: bool
-) -> tuple[np.ndarray, np.ndarray]:
+def _rows(parts: list[np.ndarray], empty: tuple[int, ...]) -> np.ndarray:
+    """``parts`` stacked along their first axis (the only part itself when there is one),
+    or an empty array of shape ``empty``."""
+    if not parts:
+        return np.zeros(empty)
+    return np.concatenate(parts) if len(parts) > 1 else parts[0]
+
+
+def grid(centres: np.ndarray, radii: np.ndarray, rho0: float) -> tuple[np.ndarray, np.ndarray]:
     """A uniform grid of the obstacles' bounding spheres (centre binned), as two arrays: the
     reals ``[origin (three), cell size, largest radius, in use]`` and the integers ``[cells
     per axis (three, the last 1 in 2D), CSR cell starts, obstacle indices (ascending in each
@@ -522,8 +527,6 @@ def grid(
     m, d = centres.shape
     origin = np.zeros(3)
     dims = np.ones(3, dtype=np.int64)
-    if not culled:  # one empty cell
-        return np.array([*origin, 1.0, 0.0, 0.0]), np.array([*dims, 0, 0], dtype=np.int64)
     r_max = float(radii.max())
     h = rho0 + r_max
     origin[:d] = centres.min(axis=0)

@@ -11,7 +11,9 @@ Prints, all measured in this run on this machine:
    trap benchmark's worlds (seed 0) with their escapes: ``dsa-aapf`` and ``sa-apf`` on 200
    worlds each as one compiled batch (the median, and the process's first batch, whose
    recordings may land in memory the process has not used yet), and numpy against compiled
-   one by one on the first 10;
+   one by one on the first 10; then the ``moving`` family's worlds (seed 0, circles crossing
+   the formation's way) under ``dsa-aapf``: numpy against compiled one by one on the first 5,
+   and 40 as one compiled batch;
 4. throughput in UAV-steps per second on seeded random worlds (``benchmarks/run.py``'s, built
    vectorized here), n UAVs among m circles, planner ``aapf``, for the compiled engine, the
    numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
@@ -207,6 +209,36 @@ def traps(count: int, repeats: int) -> None:
               f"({spec_wall / fast_wall:.0f}x)")  # fmt: skip
 
 
+def moving(count: int, repeats: int) -> None:
+    """The ``moving`` family's worlds of seed 0 under ``dsa-aapf``: ``count`` as one compiled
+    batch (median of ``repeats``), and numpy against compiled one by one on the first five."""
+    from swarmfield import compiled
+    from swarmfield.scenario import scenario_from_dict
+    from swarmfield.simulate import simulate_numpy
+    from swarmfield.worlds import generate
+
+    worlds = []
+    for index in range(count):
+        data = generate("moving", 0, index)
+        data["planner"]["name"] = "dsa-aapf"
+        worlds.append(scenario_from_dict(data))
+    uav_steps = sum(r.scenario.n * r.steps for r in compiled.simulate_batch(worlds))
+    wall = median_time(functools.partial(compiled.simulate_batch, worlds), repeats)
+    t0 = time.perf_counter()
+    fast = [compiled.simulate_compiled(sc) for sc in worlds[:5]]
+    fast_wall = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    spec = [simulate_numpy(sc) for sc in worlds[:5]]
+    spec_wall = time.perf_counter() - t0
+    assert [r.steps for r in fast] == [r.steps for r in spec]
+    print(
+        f"\nmoving worlds of seed 0 (three circles crossing, dsa-aapf): {count} as one batch "
+        f"{wall:.2f} s (median), {uav_steps:,} UAV-steps: {uav_steps / wall:.3g} UAV-steps/s;"
+    )
+    print(f"  first 5 one by one: numpy {spec_wall:.2f} s, compiled {fast_wall:.3f} s "
+          f"({spec_wall / fast_wall:.0f}x)")  # fmt: skip
+
+
 def median_time(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
@@ -274,6 +306,7 @@ def main() -> None:
           f"({alone / together:.1f}x)")  # fmt: skip
 
     traps(200 if not args.quick else 40, args.repeats)
+    moving(40 if not args.quick else 10, args.repeats)
 
     print(f"\n{'n':>7} {'m':>7} {'compiled':>10} {'numpy':>10} {'orca':>10} "
           f"{'compiled/numpy':>15} {'compiled/orca':>14} {'peak MiB c/n/o':>18}")  # fmt: skip

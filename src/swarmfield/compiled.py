@@ -534,10 +534,10 @@ def _result(run: _Run, wall: float) -> Result:
         status, message = describe_stop("timeout", t, k, t_max=sim.t_max, deviation=float(reals[1]))
     else:
         status, message = describe_stop("velocity" if code == BAD_VELOCITY else "blew_up", t, k)
-    steps = rec["k"][:kept]
-    times = step_times(sim.dt, sim.record_every, run.max_steps)[steps // sim.record_every]
-    for f in np.flatnonzero(steps % sim.record_every):  # the frame of a stop between two
-        times[f] = round(int(steps[f]) * sim.dt, 12)
+    # Frames are the steps 0, every, 2 every, ... and last the stop's, which may fall between.
+    times = np.empty(kept)
+    times[:-1] = step_times(sim.dt, sim.record_every, run.max_steps)[: kept - 1]
+    times[-1] = round(int(rec["k"][kept - 1]) * sim.dt, 12)
     return Result(
         scenario=scenario,
         t=times,

@@ -12,6 +12,7 @@ call that passes it to a :func:`jit` kernel updates the reference count of each 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -488,16 +489,19 @@ def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, ...]:
     circles = [s for s in shapes if isinstance(s, Circles)]
     boxes = [s for s in shapes if isinstance(s, Boxes)]
     polygons = [s for s in shapes if isinstance(s, Polygon)]
-    circ = _rows([np.hstack([s.centers, s.radii[:, None]]) for s in circles], (0, d + 1))
-    lows = _rows([s.lows for s in boxes], (0, d))
-    highs = _rows([s.highs for s in boxes], (0, d))
-    box = np.stack([(lows + highs) / 2, (highs - lows) / 2, lows, highs])
-    edge = np.stack(
-        [_rows([getattr(s, k) for s in polygons], (0, d)) for k in ("_a", "_b", "_ab")]
-        + [np.repeat(_rows([s._ab2 for s in polygons], (0,))[:, None], d, axis=1)]
-    )
-    pptr = np.zeros(len(polygons) + 1, dtype=np.int64)
-    pptr[1:] = np.cumsum([s.vertices.shape[0] for s in polygons])
+    circ = np.zeros((0, d + 1))  # a kind the world has none of costs no stacking
+    if circles:
+        circ = _rows([np.hstack([s.centers, s.radii[:, None]]) for s in circles])
+    box = np.zeros((4, 0, d))
+    if boxes:
+        lows, highs = _rows([s.lows for s in boxes]), _rows([s.highs for s in boxes])
+        box = np.stack([(lows + highs) / 2, (highs - lows) / 2, lows, highs])
+    edge = np.zeros((4, 0, d))
+    if polygons:
+        ab2 = _rows([s._ab2 for s in polygons])
+        rows = [_rows([getattr(s, k) for s in polygons]) for k in ("_a", "_b", "_ab")]
+        edge = np.stack([*rows, np.repeat(ab2[:, None], d, axis=1)])
+    pptr = np.array([0, *itertools.accumulate(s.vertices.shape[0] for s in polygons)])
     field = np.array([int(scenario.planner.polygon_field == "nearest")], dtype=np.int64)
     m = circ.shape[0] + box.shape[1]  # polygons are measured apart
     culled = m >= 2 and scenario.n * m > geometry.DENSE_PAIRS and not scenario.world.moving
@@ -509,11 +513,9 @@ def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, ...]:
     return (circ, box, edge, pptr, field, *NO_GRID)
 
 
-def _rows(parts: list[np.ndarray], empty: tuple[int, ...]) -> np.ndarray:
-    """``parts`` stacked along their first axis (the only part itself when there is one),
-    or an empty array of shape ``empty``."""
-    if not parts:
-        return np.zeros(empty)
+def _rows(parts: list[np.ndarray]) -> np.ndarray:
+    """``parts`` (at least one) stacked along their first axis (the only part itself when
+    there is one)."""
     return np.concatenate(parts) if len(parts) > 1 else parts[0]
 
 

@@ -648,5 +648,7 @@ class World:
         """Box around every obstacle, or ``None`` when there are none."""
         if not self.shapes:
             return None
+        if len(self.shapes) == 1:  # most worlds: one shape, its own box
+            return self.shapes[0].bounds()
         lows, highs = zip(*(s.bounds() for s in self.shapes), strict=True)
         return np.min(lows, axis=0), np.max(highs, axis=0)

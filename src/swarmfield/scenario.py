@@ -487,6 +487,9 @@ def _reference_point(shape: CircleSpec | BoxSpec | PolygonSpec) -> np.ndarray:
 
 
 def _per_uav(values: list[float], n: int) -> np.ndarray:
+    """``values`` (one, or one per UAV) as an ``(n,)`` array."""
+    if len(values) == n:
+        return np.array(values, dtype=float)
     return np.broadcast_to(np.array(values, dtype=float), (n,)).copy()
 
 

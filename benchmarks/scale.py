@@ -177,7 +177,6 @@ def traps(count: int, repeats: int) -> None:
     worlds, run by run."""
     from swarmfield import compiled
     from swarmfield.scenario import scenario_from_dict
-    from swarmfield.simulate import simulate_numpy
     from swarmfield.traps import trap_world
 
     print("\ntrap worlds of seed 0 with escapes (five UAVs, sim.t_max = 2 s):")
@@ -194,13 +193,7 @@ def traps(count: int, repeats: int) -> None:
         escapes = sum(len(r.events) for r in results)
         del results
         wall = median_time(functools.partial(compiled.simulate_batch, worlds), repeats)
-        t0 = time.perf_counter()
-        fast = [compiled.simulate_compiled(sc) for sc in worlds[:10]]
-        fast_wall = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        spec = [simulate_numpy(sc) for sc in worlds[:10]]
-        spec_wall = time.perf_counter() - t0
-        assert [r.steps for r in fast] == [r.steps for r in spec]
+        spec_wall, fast_wall = one_by_one_walls(worlds[:10])
         print(f"  {planner}: {count} worlds as one batch on "
               f"{compiled.numba.get_num_threads()} threads {wall:.2f} s (median; the first "
               f"batch {first:.2f} s), {uav_steps:,} UAV-steps, {escapes} escapes: "
@@ -214,7 +207,6 @@ def moving(count: int, repeats: int) -> None:
     batch (median of ``repeats``), and numpy against compiled one by one on the first five."""
     from swarmfield import compiled
     from swarmfield.scenario import scenario_from_dict
-    from swarmfield.simulate import simulate_numpy
     from swarmfield.worlds import generate
 
     worlds = []
@@ -224,19 +216,29 @@ def moving(count: int, repeats: int) -> None:
         worlds.append(scenario_from_dict(data))
     uav_steps = sum(r.scenario.n * r.steps for r in compiled.simulate_batch(worlds))
     wall = median_time(functools.partial(compiled.simulate_batch, worlds), repeats)
-    t0 = time.perf_counter()
-    fast = [compiled.simulate_compiled(sc) for sc in worlds[:5]]
-    fast_wall = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    spec = [simulate_numpy(sc) for sc in worlds[:5]]
-    spec_wall = time.perf_counter() - t0
-    assert [r.steps for r in fast] == [r.steps for r in spec]
+    spec_wall, fast_wall = one_by_one_walls(worlds[:5])
     print(
         f"\nmoving worlds of seed 0 (three circles crossing, dsa-aapf): {count} as one batch "
         f"{wall:.2f} s (median), {uav_steps:,} UAV-steps: {uav_steps / wall:.3g} UAV-steps/s;"
     )
     print(f"  first 5 one by one: numpy {spec_wall:.2f} s, compiled {fast_wall:.3f} s "
           f"({spec_wall / fast_wall:.0f}x)")  # fmt: skip
+
+
+def one_by_one_walls(worlds: list) -> tuple[float, float]:
+    """Seconds for the numpy engine and the compiled one to run ``worlds`` one by one (the
+    same step counts asserted)."""
+    from swarmfield import compiled
+    from swarmfield.simulate import simulate_numpy
+
+    t0 = time.perf_counter()
+    fast = [compiled.simulate_compiled(sc) for sc in worlds]
+    fast_wall = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    spec = [simulate_numpy(sc) for sc in worlds]
+    spec_wall = time.perf_counter() - t0
+    assert [r.steps for r in fast] == [r.steps for r in spec]
+    return spec_wall, fast_wall
 
 
 def median_time(fn, repeats: int) -> float:

@@ -208,7 +208,8 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     """Steps from ``counters[0]`` until a stop or step ``k_stop``; state arrays change in
     place. ``counters``: step, frames kept, obstacle entries, body entries, stop code, two
     details, whether smoothing and bodies have a past, and 1 when the run paused for room
-    for more escape events; ``reals``: smallest clearance, the deviation at the stop.
+    for more escape events; ``reals``: smallest clearance, the deviation at the stop; ``mo``:
+    the obstacles' motion (:func:`swarmfield.compiled_motion.motion_arrays`).
 
     Allocates the scratch of the steps once, then runs them in :func:`_steps`, which
     allocates nothing and so runs without reference counting."""

@@ -85,7 +85,7 @@ def test_obstacles_are_placed_where_world_at_places_them(data):
     sc = scenario_from_dict({**data, "sim": {**data["sim"], "t_max": 6.0}})
     obs = obstacle_arrays(sc)
     assert obs[GRIDF][GRID_ON] == 0.0  # the grid bins obstacles where they are at t = 0
-    mo = motion_arrays(sc, obs)
+    mo = motion_arrays(sc, obs, round(sc.sim.t_max / sc.sim.dt))
     assert mo[TIMES].shape[0] == round(sc.sim.t_max / sc.sim.dt) + 1
     d = sc.dim
     for k in range(0, mo[TIMES].shape[0], 7):

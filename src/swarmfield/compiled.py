@@ -168,8 +168,9 @@ def _guard(x, dx, clear, level, obs, cell, buf, here):
 @lean
 def _ahead(X, obs, mo, k, clearance, cell, buf):
     """Move the obstacles to step ``k``, where the step that ends there is checked (the
-    guard and the exact segment test), and the UAVs' clearances to them into ``clearance``
-    (the step's own are not read again)."""
+    guard and the exact segment test) and the next one starts, and the UAVs' clearances to
+    them into ``clearance`` (the step's own are not read again). A run starts with them at
+    ``t = 0`` (:func:`swarmfield.compiled_shapes.obstacle_arrays`)."""
     place(obs, mo, k)
     for i in range(X.shape[0]):
         clearance[i] = point_clearance(X, i, obs, cell, buf)
@@ -254,8 +255,6 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
         if escape and es[esc.COUNTS][esc.N_EVENTS] + n > es[esc.EV_INT].shape[0]:
             counters[9] = 1
             return
-        if moving:
-            place(obs, mo, k)
         targets(X, goal, offsets, es[esc.FLAGS][:, esc.FOLLOWING], es[esc.VECTORS][esc.TRAIL_POINT],
                 goals)  # fmt: skip
         cut = escape and esc.suspended(X, es, eip, lap, obs, keep, tmp)
@@ -499,7 +498,7 @@ def _prepare(
         np.zeros(n) if v_max is None else v_max, np.zeros(n) if a_max is None else a_max,
         lo, hi, path, V, smoothed, inside_before, crossed, X_before, counters, reals,
         rec["k"], rec["X"], rec["u"], rec["force"], rec["goals"], rec["in_zone"], es, efp, eip,
-        starts, motion_arrays(scenario, obs),
+        starts, motion_arrays(scenario, obs, max_steps),
     )  # fmt: skip
     assert args[PATH] is path and args[COUNTERS] is counters and args[REALS] is reals
     assert args[ESCAPE] is es

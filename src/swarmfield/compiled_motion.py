@@ -53,9 +53,12 @@ def kernel_order(world: World) -> np.ndarray:
     return np.concatenate(spans).astype(np.intp) if spans else np.zeros(0, dtype=np.intp)
 
 
-def motion_arrays(scenario: Scenario, obs: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
-    """The motion tuple of ``scenario`` beside its obstacle tuple ``obs`` (which
-    :func:`place` then changes in place); a world that does not move gets empty arrays."""
+def motion_arrays(
+    scenario: Scenario, obs: tuple[np.ndarray, ...], max_steps: int
+) -> tuple[np.ndarray, ...]:
+    """The motion tuple of ``scenario``, run for up to ``max_steps`` steps, beside its obstacle
+    tuple ``obs`` (which :func:`place` then changes in place); a world that does not move gets
+    empty arrays."""
     motion, d = scenario.world.motion, scenario.dim
     if motion is None:
         return _still(d)
@@ -72,7 +75,7 @@ def motion_arrays(scenario: Scenario, obs: tuple[np.ndarray, ...]) -> tuple[np.n
             points.append(track.points)
             zero[j] = track.position(0.0)
         ptr[j + 1] = ptr[j] + (0 if track is None else track.times.shape[0])
-    steps = step_times(scenario.sim.dt, 1, round(scenario.sim.t_max / scenario.sim.dt))
+    steps = step_times(scenario.sim.dt, 1, max_steps)
     return (
         steps, motion.velocity[order], ptr, np.concatenate(times), np.vstack(points), zero,
         obs[CIRC].copy(), obs[BOX].copy(), obs[EDGE].copy(),

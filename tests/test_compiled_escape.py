@@ -8,6 +8,7 @@ import pytest
 
 from conftest import SCENARIOS
 from swarmfield import compiled
+from swarmfield.compiled_shapes import obstacle_arrays, segment_clear
 from swarmfield.scenario import apply_overrides, load_scenario, scenario_from_dict
 from swarmfield.traps import trap_world
 
@@ -37,6 +38,35 @@ def assert_same_escape_run(scenario):
 
 
 ESCAPING = ["example-3d-trap", "paper-4.3-bottom-open", "paper-4.3-left-open"]
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    [*(scenario_from_dict(trap_world(0, index)[1]) for index in (0, 1, 2)),
+     load_scenario(SCENARIOS / "example-3d-trap.yaml")],
+    ids=["polygon", "boxes", "circles", "3d-boxes"],
+)  # fmt: skip
+@pytest.mark.parametrize("keep", [0.0, 0.1, 0.6])
+def test_the_sight_line_kernel_gives_numpys_answers(scenario, keep, rng):
+    """:func:`compiled_shapes.segment_clear` against :meth:`World.segments_clear` on segments
+    around a trap, many of them meeting its walls (the exact test first) or grazing them."""
+    world, d = scenario.world, scenario.dim
+    lo, hi = world.bounds()
+    start = rng.uniform(lo - 1.0, hi + 1.0, size=(600, d))
+    end = start + rng.normal(scale=2.0, size=(600, d))
+    end[:150] = start[:150] + rng.normal(scale=0.3, size=(150, d))
+    obs = obstacle_arrays(scenario)
+    cell, buf, here = (
+        np.zeros(3, dtype=np.int64),
+        np.zeros(world.n_obstacles, dtype=np.int64),
+        np.zeros((1, d)),
+    )
+    fast = [
+        segment_clear(p, q, keep, obs, cell, buf, here) for p, q in zip(start, end, strict=True)
+    ]
+    spec = world.segments_clear(start, end, keep)
+    np.testing.assert_array_equal(fast, spec)
+    assert 100 < spec.sum() < 500 and world.crossed(start, end).sum() > 100
 
 
 @pytest.mark.parametrize("planner", ["sa-apf", "dsa-aapf"])

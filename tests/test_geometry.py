@@ -7,6 +7,7 @@ import pytest
 import shapely
 from shapely.geometry import Polygon as ShapelyPolygon
 
+from swarmfield import geometry
 from swarmfield.geometry import Boxes, Circles, Polygon, World
 
 
@@ -228,6 +229,50 @@ def test_a_segment_through_a_thin_wall_is_crossed_though_both_ends_are_outside()
     start, end = np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[10.0, 0.0], [4.9, 0.0]])
     assert (wall.signed_distance(np.vstack([start, end])) > 0).all()
     assert wall.crossed(start, end)[:, 0].tolist() == [True, False]
+
+
+#: Worlds for the tracing's exact first test: circles, a box thinner than the least advance
+#: of the larger clearances, the U polygon, spheres and a 3D box.
+TRACED_WORLDS = [
+    World(
+        [
+            Circles(np.array([[0.0, 0.0], [3.0, 1.0]]), np.array([1.0, 0.5])),
+            Boxes(np.array([[-3.0, 2.0]]), np.array([[-2.95, 4.0]])),
+            Polygon(np.array(U_VERTICES) + np.array([0.0, -4.5])),
+        ],
+        dim=2,
+    ),
+    World(
+        [
+            Circles(np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 0.0]]), np.array([1.0, 0.3])),
+            Boxes(np.array([[-3.0, -1.0, -1.0]]), np.array([[-2.9, 1.0, 1.0]])),
+        ],
+        dim=3,
+    ),
+]
+
+
+@pytest.mark.parametrize("world", TRACED_WORLDS, ids=["2D", "3D"])
+@pytest.mark.parametrize("clearance", [0.02, 0.3, 1.5])
+def test_a_crossed_segment_is_blocked_without_tracing_as_the_tracing_finds(
+    world, clearance, rng, monkeypatch
+):
+    """The exact test before the tracing changes no answer: every segment that meets an
+    obstacle is one the tracing alone finds blocked (segments from all around, many grazing
+    an obstacle within the clearance)."""
+    d = world.dim
+    side = 6.0 if d == 2 else 3.0
+    start = rng.uniform(-side, side, size=(1500, d))
+    end = start + rng.normal(scale=side / 2, size=(1500, d))
+    end[:300] = start[:300] + rng.normal(scale=0.1, size=(300, d))  # short ones, as in steering
+    fast = world.segments_clear(start, end, clearance)
+    monkeypatch.setattr(geometry, "EXACT_FIRST_OBSTACLES", -1)
+    traced = world.segments_clear(start, end, clearance)
+    crossed = world.crossed(start, end)
+    np.testing.assert_array_equal(fast, traced)
+    assert not traced[crossed].any()
+    # Many meet an obstacle, many are clear, and some are blocked only by the clearance.
+    assert crossed.sum() > 90 and traced.sum() > 500 and (~traced & ~crossed).sum() >= 5
 
 
 def test_segments_clear_without_clearance_sees_a_wall_thinner_than_its_advance():

@@ -19,7 +19,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from swarmfield.compiled_fields import SEPARATION, control_row, own_field, potential, scratch
-from swarmfield.compiled_shapes import distance, jit, lean, nearest, norm, normal_of, segment_clear
+from swarmfield.compiled_shapes import (
+    distance,
+    inline,
+    jit,
+    lean,
+    nearest,
+    norm,
+    normal_of,
+    segment_clear,
+)
 from swarmfield.escape import FALLBACK_ROTATION_DEG, MAX_TRAIL, _sense_name
 
 if TYPE_CHECKING:
@@ -131,7 +140,7 @@ def _angle(u, v):
     return np.arccos(min(max(dot / (nu * nv), -1.0), 1.0))
 
 
-@lean
+@inline
 def _push(es, X, stalled, limit):
     """:meth:`StallDetector.push` of ``X``; ``stalled`` gets whether each UAV's net movement
     over the full window is below ``limit``."""
@@ -183,7 +192,7 @@ def _trail_row(es, back):
     return (counts[TRAIL_HEAD] + counts[TRAIL_LEN] - 1 - back) % es[TRAIL].shape[0]
 
 
-@lean
+@inline
 def _track(es, X, offsets, efp, eip, obs, tmp):
     """:meth:`Escape._track`: extend the leader's trail; every window, point each follower
     whose way to its slot is blocked at the newest trail point it can see."""
@@ -489,7 +498,7 @@ def _iterate(es, X, due, count, goal, field_args, efp, eip, tmp):
         es[REALS][i, TEMPERATURE] *= efp[BETA]
 
 
-@lean
+@inline
 def update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts, field_args,
            gamma, tmp):  # fmt: skip
     """:meth:`Escape.update` at step ``k``: detection, starts and ends of escapes, the

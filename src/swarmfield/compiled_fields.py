@@ -26,8 +26,8 @@ from swarmfield.compiled_shapes import (
     box_normal,
     box_rho,
     cell_of,
+    centre_gap,
     circle_normal,
-    circle_rho,
     clearance,
     edge_gap,
     gather,
@@ -184,26 +184,28 @@ def repulsions(P, lo, hi, goals, obs, fp, planner, cell, buf, work, clear, poten
             acc[a] = 0.0
         safe = max(norm(rel), RHO_G_FLOOR)
         scale, slope = -1.0, 1.0  # safe**b and safe**(b - 1), once an element needs them
+        count = mc + box.shape[1]  # every one, in order, without the grid
         if culled:  # the 3^d cells around the point, ascending (the order of the numpy sums)
             cell[:] = 0
             cell_of(P, i, gridf, cell)
             count = gather(gridi, cell, -1, buf)
             sort_small(buf, count)
-        else:
-            count = mc + box.shape[1]
-            for j in range(count):
-                buf[j] = j
         u_rep = 0.0
         best = np.inf
         for e in range(count):
-            j = buf[e]
-            r_obs = circle_rho(P, i, circ, j) if j < mc else box_rho(P, i, box, j - mc)
+            j = buf[e] if culled else e
+            gap = 0.0
+            if j < mc:  # the centre's distance, for the normal too
+                gap = centre_gap(P, i, circ, j)
+                r_obs = gap - circ[j, d]
+            else:
+                r_obs = box_rho(P, i, box, j - mc)
             best = min(best, r_obs)
             if r_obs < rho0:
                 if scale < 0:
                     scale, slope = _powers(work[REL], safe, b, planner, unit)
                 if j < mc:
-                    circle_normal(P, i, circ, j, normal)
+                    circle_normal(P, i, circ, j, gap, normal)
                 else:
                     box_normal(P, i, box, j - mc, normal)
                 away, toward, u = _weights(r_obs, scale, slope, k_rep, rho0_inv, b, planner)
@@ -308,7 +310,7 @@ def targets(X, goal, offsets, following, trail_point, goals):
                 goals[i, a] = X[0, a] - offsets[i, a] if i > 0 else goal[a]
 
 
-@lean
+@inline
 def field(X, offsets, lap, keep, cut, obs, scr, fp, ip, h, tau, goals, clearance_out, in_zone,
           att, rep, force):  # fmt: skip
     """The attraction, the repulsion and their sum, the resultant (eq. 10), at ``X`` into

@@ -21,7 +21,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from swarmfield import geometry
-from swarmfield.geometry import SEGMENT_LEAST_ADVANCE, Boxes, Circles, Polygon
+from swarmfield.geometry import (
+    EXACT_FIRST_OBSTACLES,
+    SEGMENT_LEAST_ADVANCE,
+    Boxes,
+    Circles,
+    Polygon,
+)
 
 if TYPE_CHECKING:
     from swarmfield.scenario import Scenario
@@ -143,7 +149,7 @@ def distance(u, v):
 
 
 @inline
-def _centre_gap(P, i, circ, j):
+def centre_gap(P, i, circ, j):
     """Distance from ``P[i]`` to the centre of circle ``j``."""
     s = 0.0
     for a in range(P.shape[1]):
@@ -155,7 +161,7 @@ def _centre_gap(P, i, circ, j):
 @inline
 def circle_rho(P, i, circ, j):
     """Signed distance of point ``P[i]`` to circle ``j`` (as :meth:`Circles.signed_distance`)."""
-    return _centre_gap(P, i, circ, j) - circ[j, P.shape[1]]
+    return centre_gap(P, i, circ, j) - circ[j, P.shape[1]]
 
 
 @inline
@@ -220,9 +226,9 @@ def poly_rho(P, i, edge, ptr, p):
 
 
 @inline
-def circle_normal(P, i, circ, j, normal):
-    """``grad rho`` of circle ``j`` at ``P[i]`` into ``normal`` (as :meth:`Circles.normal`)."""
-    gap = _centre_gap(P, i, circ, j)
+def circle_normal(P, i, circ, j, gap, normal):
+    """``grad rho`` of circle ``j`` at ``P[i]``, whose centre is ``gap`` away (``_centre_gap``),
+    into ``normal`` (as :meth:`Circles.normal`)."""
     for a in range(P.shape[1]):
         normal[a] = (P[i, a] - circ[j, a]) / gap if gap > 0 else 0.0
 
@@ -266,7 +272,7 @@ def normal_of(P, i, obs, j, normal):
     """``grad rho`` of obstacle ``j`` at ``P[i]`` into ``normal``."""
     mc, mb = obs[CIRC].shape[0], obs[BOX].shape[1]
     if j < mc:
-        circle_normal(P, i, obs[CIRC], j, normal)
+        circle_normal(P, i, obs[CIRC], j, centre_gap(P, i, obs[CIRC], j), normal)
     elif j < mc + mb:
         box_normal(P, i, obs[BOX], j - mc, normal)
     else:
@@ -456,12 +462,16 @@ def crossed(p, q, obs):
 @lean
 def segment_clear(p, q, keep, obs, cell, buf, here):
     """Whether segment ``p -> q`` keeps more than ``keep`` from every obstacle, by sphere
-    tracing (as :meth:`World.segments_clear`; exact, :func:`crossed`, for ``keep`` 0);
-    ``here`` is scratch for one point, shape ``(1, d)``."""
-    if n_obstacles(obs) == 0:
+    tracing (as :meth:`World.segments_clear`: exact, :func:`crossed`, for ``keep`` 0; for
+    ``keep`` above 0 among few obstacles, not traced where it meets one); ``here`` is scratch
+    for one point, shape ``(1, d)``."""
+    m = n_obstacles(obs)
+    if m == 0:
         return True
     if keep == 0.0:
         return not crossed(p, q, obs)
+    if keep > 0 and m <= EXACT_FIRST_OBSTACLES and crossed(p, q, obs):
+        return False
     d = p.shape[0]
     length = distance(q, p)
     least = SEGMENT_LEAST_ADVANCE * keep

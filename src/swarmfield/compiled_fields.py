@@ -274,7 +274,7 @@ def consensus(Y, i, a, lap_ptr, lap_idx, lap_val, keep, cut):
     return total
 
 
-@lean
+@inline
 def _field_rows(lo, hi, X, Y, goals, lap, keep, cut, obs, buf, work, cell, potential, fp, ip, h,
                 tau, clearance_out, in_zone, att, rep_out, force):  # fmt: skip
     """:func:`field` for the UAVs ``lo..hi-1``, with the scratch of one chunk."""

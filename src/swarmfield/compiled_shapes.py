@@ -119,8 +119,10 @@ def lean(fn: Callable) -> Callable:
 
 def inline(fn: Callable) -> Callable:
     """``numba.njit``, inlined into every caller by numba itself (``inline="always"``), for
-    small helpers of the hot loops; in a :func:`jit` caller each array argument costs a
-    reference count update, in a :func:`lean` one nothing."""
+    small helpers of the hot loops and for the step's large kernels with one or two callers
+    (a call passes each array argument's seven to nine words on the stack); in a :func:`jit`
+    caller each array argument costs a reference count update, in a :func:`lean` one
+    nothing."""
     if numba is None:
         return fn
     return numba.njit(**_OPTIONS, inline="always", _nrt=True)(fn)
@@ -227,8 +229,8 @@ def poly_rho(P, i, edge, ptr, p):
 
 @inline
 def circle_normal(P, i, circ, j, gap, normal):
-    """``grad rho`` of circle ``j`` at ``P[i]``, whose centre is ``gap`` away (``_centre_gap``),
-    into ``normal`` (as :meth:`Circles.normal`)."""
+    """``grad rho`` of circle ``j`` at ``P[i]``, whose centre is ``gap`` away
+    (:func:`centre_gap`), into ``normal`` (as :meth:`Circles.normal`)."""
     for a in range(P.shape[1]):
         normal[a] = (P[i, a] - circ[j, a]) / gap if gap > 0 else 0.0
 

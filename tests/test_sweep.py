@@ -259,19 +259,24 @@ def test_dask_cluster_losing_a_worker_gives_the_serial_rows(tmp_path):
         pids = client.run(os.getpid)
         killed = []
 
-        def held(dask_scheduler):  # worker address of every finished batch's rows
+        def held(dask_scheduler):  # (key, worker) of every result in memory, a row a copy
             return [
-                w.address for t in dask_scheduler.tasks.values()
-                if str(t.key).startswith("run_batch") and t.state == "memory" for w in t.who_has
+                (str(t.key), w.address) for t in dask_scheduler.tasks.values()
+                if t.state == "memory" for w in t.who_has
             ]  # fmt: skip
 
+        def settled():  # every batch finished, and one copy left of each result
+            where = client.run_on_scheduler(held)
+            return len(where) == 7 and len({key for key, _ in where}) == 7
+
         def kill_one(state):
-            """After the first batch's rows, once every batch has finished, kill the worker
-            holding most of the rows not yet gathered: the sweep must wait for them again."""
+            """After the first batch's rows, once every batch has finished and the active memory
+            manager has dropped the copies no task waits for, kill the worker holding the sweep
+            itself: the rows it held must be computed again without it."""
             if state.done > 0 and not killed:
-                until(lambda: len(client.run_on_scheduler(held)) == 6)
+                until(settled)
                 where = client.run_on_scheduler(held)
-                worker = max(set(where), key=where.count)
+                [worker] = {w for key, w in where if not key.startswith("run_batch")}
                 os.kill(pids[worker], signal.SIGKILL)
                 killed.append(state.done)
                 until(lambda: worker not in client.scheduler_info()["workers"])  # loss known
@@ -348,7 +353,8 @@ def test_line_plot_legend_is_outside_the_data_and_intervals_hold_the_rate(tmp_pa
 
 
 def test_ctrl_c_stops_a_sweep_keeps_whole_parts_and_resume_finishes(tmp_path):
-    spec = write(tmp_path, {**SMALL, "set": ["sim.t_max=0.15"], "batch": 1})
+    # The numpy engine: compiled, the sixteen runs can all finish before the signal lands.
+    spec = write(tmp_path, {**SMALL, "set": ["sim.t_max=0.1", "sim.engine=numpy"], "batch": 1})
     out = tmp_path / "out"
     code, err, took = interrupt_command(
         ["sweep", str(spec), "--out", str(out), "-j", "2"],

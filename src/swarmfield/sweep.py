@@ -649,6 +649,11 @@ def _dask_client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
             cluster.close()
 
 
+def _same(sweep: Sweep) -> Sweep:
+    """``sweep`` itself, as a task's result the cluster can compute again."""
+    return sweep
+
+
 def _dask_results(
     client: Any, sweep: Sweep, work: list[list[dict[str, Any]]]
 ) -> Iterator[list[dict[str, Any]]]:
@@ -656,7 +661,10 @@ def _dask_results(
 
     if not work:
         return
-    [shared] = client.scatter([sweep], broadcast=True)
+    # A task's result, not scattered data: the active memory manager keeps one copy of what
+    # no task waits for, and a scattered value lost with its worker is gone for good, while a
+    # result is computed again (with the batches whose rows were lost with it).
+    shared = client.submit(_same, sweep, pure=False)
     futures = [client.submit(run_batch, shared, b, pure=False) for b in work]
     # On this client's own loop: by default ``as_completed`` waits on the process's default
     # client's loop (the user's own client, say), and a finished batch whose rows are lost

@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from scale import world
+from scale import trap_data, world
 
 
 def phases(data: dict) -> tuple[float, float, float, float, int]:
@@ -49,13 +49,7 @@ def phases(data: dict) -> tuple[float, float, float, float, int]:
 
 
 def traps(count: int, passes: int) -> None:
-    from swarmfield.traps import trap_world
-
-    worlds = []
-    for index in range(count):
-        data = trap_world(0, index)[1]
-        data["planner"]["name"] = "dsa-aapf"
-        worlds.append(data)
+    worlds = trap_data("dsa-aapf", count)
     phases(worlds[0])  # compiled or loaded from the cache
     best = None
     for _ in range(passes):

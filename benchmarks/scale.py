@@ -170,6 +170,18 @@ def variants(count: int) -> list:
     return out
 
 
+def trap_data(planner: str, count: int) -> list[dict]:
+    """The first ``count`` trap benchmark worlds of seed 0 under ``planner``."""
+    from swarmfield.traps import trap_world
+
+    worlds = []
+    for index in range(count):
+        data = trap_world(0, index)[1]
+        data["planner"]["name"] = planner
+        worlds.append(data)
+    return worlds
+
+
 def traps(count: int, repeats: int) -> None:
     """The trap worlds with escapes: batches of ``count`` worlds per escape planner (the
     first batch of the process, whose recordings may land in memory it has not used yet, and
@@ -177,15 +189,10 @@ def traps(count: int, repeats: int) -> None:
     worlds, run by run."""
     from swarmfield import compiled
     from swarmfield.scenario import scenario_from_dict
-    from swarmfield.traps import trap_world
 
     print("\ntrap worlds of seed 0 with escapes (five UAVs, sim.t_max = 2 s):")
     for planner in ("dsa-aapf", "sa-apf"):
-        worlds = []
-        for index in range(count):
-            data = trap_world(0, index)[1]
-            data["planner"]["name"] = planner
-            worlds.append(scenario_from_dict(data))
+        worlds = [scenario_from_dict(data) for data in trap_data(planner, count)]
         t0 = time.perf_counter()
         results = compiled.simulate_batch(worlds)
         first = time.perf_counter() - t0

@@ -7,10 +7,16 @@ theme:
 nav:
   - Home: index.md
   - User guide: guide.md
+  - Scenario reference: scenario.md
   - Worked examples: examples.md
+  - Reproducing the paper: reproduction.md
+  - Benchmarks: benchmarks.md
+  - Architecture: architecture.md
   - The paper's equations: equations.md
   - Escaping traps: escape.md
   - Engines: engines.md
+  - Testing: testing.md
+  - Changelog: changelog.md
   - API reference: api.md
 markdown_extensions:
   - toc:
@@ -35,3 +41,5 @@ plugins:
             members_order: source
             show_signature_annotations: true
             separate_signature: true
+            scoped_crossrefs: true
+            show_submodules: false

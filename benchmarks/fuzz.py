@@ -42,8 +42,8 @@ from typing import Any
 import yaml
 
 from swarmfield.cli import app
-from swarmfield.reproduce import scenario_path
-from swarmfield.yamlio import read_yaml
+from swarmfield.io.yamlio import read_yaml
+from swarmfield.studies.reproduce import scenario_path
 
 SHIPPED = sorted(p.name for p in scenario_path("paper-4.1-group1.yaml").parent.glob("*.yaml"))
 CUT = {"t_max": 0.02}

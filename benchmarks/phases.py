@@ -1,8 +1,8 @@
 """Where a compiled run's time goes: ``python benchmarks/phases.py [--passes N] [--worlds W]``.
 
 Prints, on one thread, the time a run spends in each phase of the compiled engine: validating
-its scenario, preparing the kernel's arrays (:func:`swarmfield.compiled._prepare`), stepping in
-the kernel and building its :class:`~swarmfield.result.Result`:
+its scenario, preparing the kernel's arrays (:func:`swarmfield.engine.compiled.loop._prepare`), stepping in
+the kernel and building its :class:`~swarmfield.results.result.Result`:
 
 1. the trap benchmark's worlds (seed 0, ``dsa-aapf``, the first ``--worlds``): the mean per
    run of each phase, the best of ``--passes`` passes over the worlds;
@@ -32,8 +32,8 @@ from scale import trap_data, world
 def phases(data: dict) -> tuple[float, float, float, float, int]:
     """Seconds validating, preparing, stepping and finishing one run of ``data``, and its
     steps."""
-    from swarmfield import compiled
-    from swarmfield.scenario import scenario_from_dict
+    from swarmfield.engine.compiled import loop as compiled
+    from swarmfield.model.scenario import scenario_from_dict
 
     t0 = time.perf_counter()
     scenario = scenario_from_dict(data)
@@ -94,7 +94,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.passes < 1 or args.worlds < 1:
         parser.error("--passes and --worlds must be at least 1")
-    from swarmfield import compiled
+    from swarmfield.engine.compiled import loop as compiled
 
     with compiled.one_thread():
         traps(args.worlds, args.passes)

@@ -20,9 +20,9 @@ import sys
 
 from scale import median_time, world
 
-from swarmfield.reproduce import run_experiment
-from swarmfield.scenario import scenario_from_dict
-from swarmfield.simulate import simulate
+from swarmfield.engine.simulate import simulate
+from swarmfield.model.scenario import scenario_from_dict
+from swarmfield.studies.reproduce import run_experiment
 
 STEPS = 50
 

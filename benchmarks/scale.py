@@ -86,8 +86,8 @@ def world(n: int, m: int, steps: int, seed: int = 0) -> dict:
 
 def cell(n: int, m: int, engine: str, steps: int, repeats: int) -> dict:
     """One throughput cell, in this process: median UAV-steps/s and the peak RSS."""
-    from swarmfield.scenario import scenario_from_dict
-    from swarmfield.simulate import simulate
+    from swarmfield.engine.simulate import simulate
+    from swarmfield.model.scenario import scenario_from_dict
 
     data = world(n, m, steps)
     if engine == "orca":
@@ -129,8 +129,8 @@ def in_subprocess(args: list[str], env: dict | None = None) -> dict:
 
 def first_run() -> dict:
     """The first compiled run of a process: load, compile or read the cache, run."""
-    from swarmfield.scenario import load_scenario
-    from swarmfield.simulate import simulate
+    from swarmfield.engine.simulate import simulate
+    from swarmfield.model.scenario import load_scenario
 
     t0 = time.perf_counter()
     simulate(load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.engine=compiled"]))
@@ -138,7 +138,7 @@ def first_run() -> dict:
 
 
 def one_by_one(engine):
-    """A stand-in for :func:`swarmfield.simulate.simulate_batch` that runs each scenario alone
+    """A stand-in for :func:`swarmfield.engine.simulate.simulate_batch` that runs each scenario alone
     in ``engine`` (what ``reproduce`` did before batches)."""
 
     def run(scenarios, on_result=None):
@@ -155,7 +155,7 @@ def one_by_one(engine):
 def variants(count: int) -> list:
     """``count`` seeded variants of 4.1 Group 1 at dt = 5e-4: gains, direction functions and
     the leader's start drawn at random, every one a run to the goal or to t_max."""
-    from swarmfield.scenario import load_scenario, scenario_from_dict
+    from swarmfield.model.scenario import load_scenario, scenario_from_dict
 
     base = load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.dt=5e-4"])
     data = base.model_dump(mode="json")
@@ -172,7 +172,7 @@ def variants(count: int) -> list:
 
 def trap_data(planner: str, count: int) -> list[dict]:
     """The first ``count`` trap benchmark worlds of seed 0 under ``planner``."""
-    from swarmfield.traps import trap_world
+    from swarmfield.studies.traps import trap_world
 
     worlds = []
     for index in range(count):
@@ -187,8 +187,8 @@ def traps(count: int, repeats: int) -> None:
     first batch of the process, whose recordings may land in memory it has not used yet, and
     the median of ``repeats``), and the numpy engine against the compiled one on the first ten
     worlds, run by run."""
-    from swarmfield import compiled
-    from swarmfield.scenario import scenario_from_dict
+    from swarmfield.engine.compiled import loop as compiled
+    from swarmfield.model.scenario import scenario_from_dict
 
     print("\ntrap worlds of seed 0 with escapes (five UAVs, sim.t_max = 2 s):")
     for planner in ("dsa-aapf", "sa-apf"):
@@ -212,9 +212,9 @@ def traps(count: int, repeats: int) -> None:
 def moving(count: int, repeats: int) -> None:
     """The ``moving`` family's worlds of seed 0 under ``dsa-aapf``: ``count`` as one compiled
     batch (median of ``repeats``), and numpy against compiled one by one on the first five."""
-    from swarmfield import compiled
-    from swarmfield.scenario import scenario_from_dict
-    from swarmfield.worlds import generate
+    from swarmfield.engine.compiled import loop as compiled
+    from swarmfield.model.scenario import scenario_from_dict
+    from swarmfield.studies.worlds import generate
 
     worlds = []
     for index in range(count):
@@ -235,8 +235,8 @@ def moving(count: int, repeats: int) -> None:
 def one_by_one_walls(worlds: list) -> tuple[float, float]:
     """Seconds for the numpy engine and the compiled one to run ``worlds`` one by one (the
     same step counts asserted)."""
-    from swarmfield import compiled
-    from swarmfield.simulate import simulate_numpy
+    from swarmfield.engine.compiled import loop as compiled
+    from swarmfield.engine.loop import simulate_numpy
 
     t0 = time.perf_counter()
     fast = [compiled.simulate_compiled(sc) for sc in worlds]
@@ -273,9 +273,11 @@ def main() -> None:
         print(json.dumps(first_run()))
         return
 
-    from swarmfield import compiled, reproduce
-    from swarmfield.scenario import load_scenario
-    from swarmfield.simulate import simulate, simulate_batch, simulate_numpy
+    from swarmfield.engine.compiled import loop as compiled
+    from swarmfield.engine.loop import simulate_numpy
+    from swarmfield.engine.simulate import simulate, simulate_batch
+    from swarmfield.model.scenario import load_scenario
+    from swarmfield.studies import reproduce
 
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache, "SWARMFIELD_FIRST_RUN": "1"}

@@ -47,7 +47,7 @@ def spec(runs: int) -> dict:
 
 
 def timed_sweep(path: Path, out: Path, executor: str, jobs: int) -> float:
-    from swarmfield.sweep import load_sweep, run_sweep
+    from swarmfield.studies.sweep import load_sweep, run_sweep
 
     start = time.perf_counter()
     run_sweep(load_sweep(path), out, executor=executor, jobs=jobs, force=True)
@@ -55,7 +55,7 @@ def timed_sweep(path: Path, out: Path, executor: str, jobs: int) -> float:
 
 
 def rows(out: Path) -> list[int]:
-    from swarmfield.sweep import read_runs
+    from swarmfield.studies.sweep import read_runs
 
     return read_runs(out).column("run").to_pylist()
 
@@ -80,7 +80,7 @@ def measure(args: argparse.Namespace, work: Path) -> None:
     """Both parts of the benchmark, with the sweeps' folders under ``work``."""
     path = work / "bench.yaml"
     path.write_text(yaml.safe_dump(spec(args.runs)), encoding="utf-8")
-    from swarmfield.sweep import expand, load_sweep, run_batch, run_sweep
+    from swarmfield.studies.sweep import expand, load_sweep, run_batch, run_sweep
 
     sweep = load_sweep(path)
     run_batch(sweep, [next(expand(sweep))])  # compile (or load) the engine outside the timing

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from swarmfield import scenario_from_dict, simulate
-from swarmfield.missions import Origin, mission_files, waypoints
+from swarmfield.export.missions import Origin, mission_files, waypoints
 from swarmfield.plot import save_run_figures
 
 SCENARIO = {
@@ -64,7 +64,7 @@ def main(out: Path) -> int:
     figures = save_run_figures(result, out)
     written = [p.name for p in figures]
     try:
-        from swarmfield.replay import write_replay
+        from swarmfield.export.replay import write_replay
 
         written.append(write_replay(result, out / "replay.html").name)
     except ImportError:  # the view extra (plotly) is not installed

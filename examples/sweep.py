@@ -17,7 +17,7 @@ import yaml
 
 from swarmfield.plot import save_figure
 from swarmfield.plot.sweep import sweep_figure
-from swarmfield.sweep import load_sweep, read_runs, run_sweep
+from swarmfield.studies.sweep import load_sweep, read_runs, run_sweep
 
 SPEC = {
     "name": "forest-gain",

@@ -3,13 +3,13 @@ section 4.1 formation, each time to the goal compared with the published one.
 
     python examples/table2.py
 
-The same as ``swarmfield reproduce table2`` without the figures; see the README's
-"Reproducing the paper" for what the columns mean.
+The same as ``swarmfield reproduce table2`` without the figures; see "Reproducing the
+paper" in the docs (``docs/reproduction.md``) for what the columns mean.
 """
 
 from __future__ import annotations
 
-from swarmfield.reproduce import error_stats, run_experiment
+from swarmfield.studies.reproduce import error_stats, run_experiment
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from swarmfield.scenario import Scenario, scenario_from_dict
+from swarmfield.model.scenario import Scenario, scenario_from_dict
 
 DATA = Path(__file__).parent / "data"
 SCENARIOS = Path(__file__).parent.parent / "src" / "swarmfield" / "scenarios"

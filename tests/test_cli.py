@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from conftest import DATA
 from swarmfield.cli import app
-from swarmfield.reproduce import scenario_path
+from swarmfield.studies.reproduce import scenario_path
 
 runner = CliRunner()
 GROUP3 = str(scenario_path("paper-4.1-group3.yaml"))
@@ -71,6 +71,10 @@ def test_validate_and_planners():
     assert res.exit_code == 0 and "ok (5 UAVs, 2D, 1 obstacles, planner aapf)" in res.output
     res = runner.invoke(app, ["planners"])
     assert res.exit_code == 0 and "apf" in res.output and "aapf" in res.output
+    # plain text: no markup of the docstrings, no line wider than a terminal
+    assert "``" not in res.output and ":func:" not in res.output and "][" not in res.output
+    assert "uses: k_att0, k_rep, rho0" in res.output
+    assert max(len(line) for line in res.output.splitlines()) <= 100
 
 
 def test_reproduce_complex_prints_ours_beside_the_paper(tmp_path):
@@ -85,8 +89,8 @@ def test_reproduce_complex_prints_ours_beside_the_paper(tmp_path):
 def test_reproduce_exits_0_when_only_baselines_are_trapped(monkeypatch):
     """A trapped baseline is the expected result: exit 0, and no error against the paper for
     a run that did not reach the goal."""
-    from swarmfield import paper
-    from swarmfield.reproduce import EXPERIMENTS, Case
+    from swarmfield.studies import paper
+    from swarmfield.studies.reproduce import EXPERIMENTS, Case
 
     path = scenario_path("paper-4.3-left-open.yaml")
     published = paper.ESCAPE["left-open"]

@@ -11,13 +11,16 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS
-from swarmfield import compiled, compiled_fields
-from swarmfield.compiled_shapes import GRID_ON, GRIDF
+from swarmfield.engine.compiled import fields as compiled_fields
+from swarmfield.engine.compiled import loop as compiled
+from swarmfield.engine.compiled.shapes import GRID_ON, GRIDF
+from swarmfield.engine.loop import simulate_numpy
+from swarmfield.engine.simulate import simulate
 from swarmfield.errors import ScenarioError
-from swarmfield.fields.separation import pairs_within, separation
-from swarmfield.scenario import load_scenario, scenario_from_dict
-from swarmfield.simulate import simulate, simulate_numpy
-from swarmfield.traps import trap_world
+from swarmfield.method.fields.separation import separation
+from swarmfield.model.bodies import pairs_within
+from swarmfield.model.scenario import load_scenario, scenario_from_dict
+from swarmfield.studies.traps import trap_world
 
 pytest.importorskip("numba", reason="the compiled engine needs numba (extra 'fast')")
 
@@ -189,7 +192,7 @@ def test_compiled_engine_refuses_what_it_does_not_cover(name, sets, reason):
 )
 def test_grid_culled_runs_equal_the_numpy_runs(scenario, monkeypatch):
     """With every query culled, the kernel's grid (and numpy's k-d tree) fly the same run."""
-    from swarmfield import geometry
+    from swarmfield.model import geometry
 
     monkeypatch.setattr(geometry, "DENSE_PAIRS", 0)
     name, sets = scenario
@@ -200,7 +203,7 @@ def test_grid_culled_runs_equal_the_numpy_runs(scenario, monkeypatch):
 
 @pytest.mark.parametrize("seed", range(3))
 def test_grid_culled_random_worlds_run_the_same(seed, monkeypatch):
-    from swarmfield import geometry
+    from swarmfield.model import geometry
 
     monkeypatch.setattr(geometry, "DENSE_PAIRS", 0)
     data = world(30, 300, 50, seed=seed)
@@ -242,7 +245,7 @@ def test_run_says_when_it_compiles_first(monkeypatch):
 
 def test_an_empty_cache_is_told_apart(tmp_path):
     """``cached`` reads numba's cache index: False in a process with an empty cache folder."""
-    code = "from swarmfield import compiled; print(compiled.cached())"
+    code = "from swarmfield.engine.compiled import loop; print(loop.cached())"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.stdout.strip() == "False"
@@ -264,7 +267,7 @@ def _identical(a, b):
 def _batch_scenarios():
     """Every shipped scenario under apf and aapf (short), and seeded forests of 3 to 12 UAVs:
     UAV counts, dimensions, moving obstacles and stops of every kind in one batch."""
-    from swarmfield.worlds import generate
+    from swarmfield.studies.worlds import generate
 
     out = []
     for name in SHIPPED:
@@ -322,7 +325,7 @@ def test_runs_of_one_size_on_a_thread_share_no_recording():
 
 
 def test_simulate_batch_mixes_engines_in_input_order():
-    from swarmfield.simulate import simulate_batch
+    from swarmfield.engine.simulate import simulate_batch
 
     names = ["paper-4.1-group1", "example-moving", "example-open"]
     scenarios = [

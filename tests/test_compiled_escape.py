@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS
-from swarmfield import compiled
-from swarmfield.compiled_shapes import obstacle_arrays, segment_clear
-from swarmfield.scenario import apply_overrides, load_scenario, scenario_from_dict
-from swarmfield.traps import trap_world
+from swarmfield.engine.compiled import loop as compiled
+from swarmfield.engine.compiled.shapes import obstacle_arrays, segment_clear
+from swarmfield.model.scenario import apply_overrides, load_scenario, scenario_from_dict
+from swarmfield.studies.traps import trap_world
 
 pytest.importorskip("numba", reason="the compiled engine needs numba (extra 'fast')")
 
@@ -150,7 +150,7 @@ def test_a_batch_of_escaping_runs_equals_its_runs_one_by_one(monkeypatch):
 
 @pytest.mark.parametrize("seed", [0, 1, 2**40 + 7])
 def test_the_kernels_draw_numpys_random_numbers(seed):
-    from swarmfield.compiled_escape import rng_words, uniform
+    from swarmfield.engine.compiled.escape import rng_words, uniform
 
     words = rng_words(np.random.default_rng(seed))
     reference = np.random.default_rng(seed)

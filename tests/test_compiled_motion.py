@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS
-from swarmfield.compiled_motion import TIMES, kernel_order, motion_arrays, place
-from swarmfield.compiled_shapes import BOX, CIRC, EDGE, GRID_ON, GRIDF, obstacle_arrays
-from swarmfield.geometry import Boxes, Circles, Polygon
-from swarmfield.scenario import scenario_from_dict
-from swarmfield.worlds import generate
-from swarmfield.yamlio import read_yaml
+from swarmfield.engine.compiled.motion import TIMES, kernel_order, motion_arrays, place
+from swarmfield.engine.compiled.shapes import BOX, CIRC, EDGE, GRID_ON, GRIDF, obstacle_arrays
+from swarmfield.io.yamlio import read_yaml
+from swarmfield.model.geometry import Boxes, Circles, Polygon
+from swarmfield.model.scenario import scenario_from_dict
+from swarmfield.studies.worlds import generate
 
 pytest.importorskip("numba", reason="the compiled engine needs numba (extra 'fast')")
 

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from conftest import single_uav
-from swarmfield.control import DIRECTION_FUNCTIONS, SHAPING_FUNCTIONS, Controller
-from swarmfield.scenario import scenario_from_dict
-from swarmfield.simulate import simulate
+from swarmfield.engine.simulate import simulate
+from swarmfield.method.control import DIRECTION_FUNCTIONS, SHAPING_FUNCTIONS, Controller
+from swarmfield.model.scenario import scenario_from_dict
 
 
 def test_table1_direction_functions():

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS
-from swarmfield import geometry
-from swarmfield.geometry import Boxes, Circles, Polygon, World
-from swarmfield.scenario import load_scenario, scenario_from_dict
-from swarmfield.simulate import simulate
-from swarmfield.traps import trap_world
+from swarmfield.engine.simulate import simulate
+from swarmfield.model import geometry
+from swarmfield.model.geometry import Boxes, Circles, Polygon, World
+from swarmfield.model.scenario import load_scenario, scenario_from_dict
+from swarmfield.studies.traps import trap_world
 
 
 def random_world(rng: np.random.Generator, d: int, m: int) -> World:

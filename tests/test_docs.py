@@ -23,8 +23,8 @@ def test_docs_site_builds_strictly(tmp_path):
     )
     assert done.returncode == 0, done.stderr[-3000:]
     api = (tmp_path / "api" / "index.html").read_text(encoding="utf-8")
-    for name in ("swarmfield.simulate.simulate", "swarmfield.replay.replay_figure",
-                 "swarmfield.missions.simplify"):  # fmt: skip
+    for name in ("swarmfield.engine.simulate.simulate", "swarmfield.export.replay.replay_figure",
+                 "swarmfield.export.missions.simplify"):  # fmt: skip
         assert f'id="{name}"' in api
     examples = (tmp_path / "examples" / "index.html").read_text(encoding="utf-8")
     assert "run_experiment" in examples and "scenario_from_dict" in examples

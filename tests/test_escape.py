@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarmfield.escape import StallDetector, angle_between, rotation_basis, rotation_sense
-from swarmfield.reproduce import scenario_path
-from swarmfield.scenario import apply_overrides, load_scenario, scenario_from_dict
-from swarmfield.simulate import simulate
-from swarmfield.traps import bench_table, run_bench, trap_world
+from swarmfield.engine.simulate import simulate
+from swarmfield.method.escape import StallDetector, angle_between, rotation_basis, rotation_sense
+from swarmfield.model.scenario import apply_overrides, load_scenario, scenario_from_dict
+from swarmfield.studies.reproduce import scenario_path
+from swarmfield.studies.traps import bench_table, run_bench, trap_world
 
 #: Field gains of the metre-and-second worlds below (those of ``examples/custom_scenario.py``).
 METRE_FIELD = {"k_att0": 2, "k_rep": 20, "rho0": 3, "h": 2, "tau": 4}
@@ -181,7 +181,7 @@ def test_a_follower_whose_slot_is_hidden_aims_at_the_newest_trail_point_it_sees(
     """A box between a follower at (0, -5) and its slot X_1 - D_2 = (0, -0.5): of the leader's
     trail (-3, -5), (-3, 0), (0, 0) the follower sees the first two past the box's corner, so
     it aims at (-3, 0); its link is cut meanwhile; once the slot is in sight, the slot again."""
-    from swarmfield.planners import make_planner
+    from swarmfield.method.planners import make_planner
 
     data = {
         "name": "box",
@@ -240,7 +240,7 @@ def test_an_escape_from_a_flat_wall_starts_sideways(detection):
 def test_stall_window_follows_the_scale_of_the_run():
     """0.01 s at the paper's steps, 20 steps at coarse ones, and with a speed limit the time
     to fly ten stall distances at the lowest v_max; a set window is kept."""
-    from swarmfield.scenario import EscapeSpec
+    from swarmfield.model.sections import EscapeSpec
 
     spec = EscapeSpec()
     assert spec.stall_window(1e-4, None) == 0.01

@@ -47,3 +47,9 @@ def test_sweep_example_writes_and_reads_back_every_run(tmp_path):
     assert sorted(set(table.column("planner.k_rep").to_pylist())) == [10, 20, 40]
     assert (folder / "success-k_rep.png").stat().st_size > 10_000
     assert len([line for line in out.splitlines() if line.startswith(("aapf", "dsa-aapf"))]) == 6
+
+
+def test_custom_planner_example_registers_a_planner_that_flies_and_collides():
+    out = _run("custom_planner.py").splitlines()
+    assert out[0].startswith("open: goal_reached") and out[0].endswith("engine numpy")
+    assert out[1].startswith("example-open: collision (UAV ")

@@ -19,13 +19,12 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import interrupt_command, make
-from swarmfield import cli
-from swarmfield.cli import app
+from swarmfield.cli import app, runs
+from swarmfield.engine.simulate import simulate
 from swarmfield.errors import RunFolderError
-from swarmfield.outdir import MARKER
-from swarmfield.reproduce import scenario_path
-from swarmfield.result import Result
-from swarmfield.simulate import simulate
+from swarmfield.io.folders import MARKER
+from swarmfield.results.result import Result
+from swarmfield.studies.reproduce import scenario_path
 
 runner = CliRunner()
 GROUP3 = str(scenario_path("paper-4.1-group3.yaml"))
@@ -36,7 +35,7 @@ def _no_simulation(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the simulation ran before the output was checked")
 
-    monkeypatch.setattr(cli, "simulate", refuse)
+    monkeypatch.setattr(runs, "simulate", refuse)
 
 
 @pytest.mark.parametrize(
@@ -88,7 +87,7 @@ def test_an_internal_error_is_one_line_and_exit_3_and_debug_shows_it(tmp_path, m
     def boom(*args, **kwargs):
         raise RuntimeError("something\nbroke")
 
-    monkeypatch.setattr(cli, "simulate", boom)
+    monkeypatch.setattr(runs, "simulate", boom)
     res = runner.invoke(app, ["run", GROUP3])
     assert res.exit_code == 3
     lines = res.output.strip().splitlines()
@@ -102,7 +101,7 @@ def test_ctrl_c_in_a_run_writes_nothing(tmp_path, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "simulate", interrupted)
+    monkeypatch.setattr(runs, "simulate", interrupted)
     res = runner.invoke(app, ["run", GROUP3, "--out", str(tmp_path / "run")])
     assert res.exit_code == 130 and "interrupted: nothing was written" in res.output
     assert list(tmp_path.iterdir()) == []
@@ -209,7 +208,7 @@ def test_a_run_without_obstacles_writes_null_not_infinity(tmp_path):
 
 SAVER = """
 import sys
-from swarmfield.result import Result
+from swarmfield.results.result import Result
 a, b = Result.load(sys.argv[1]), Result.load(sys.argv[2])
 print("ready", flush=True)
 i = 0
@@ -306,7 +305,7 @@ def test_a_closed_or_full_standard_output_is_not_a_bug():
 def test_publishing_replaces_wholly_with_or_without_an_atomic_exchange(
     tmp_path, monkeypatch, exchange
 ):
-    from swarmfield import outdir
+    from swarmfield.io import folders as outdir
 
     if not exchange:
         monkeypatch.setattr(outdir, "_renameat2", None)

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarmfield import topology
-from swarmfield.fields import aapf, apf
-from swarmfield.geometry import Circles, Polygon, World
+from swarmfield.method.fields import aapf, apf
+from swarmfield.model import topology
+from swarmfield.model.geometry import Circles, Polygon, World
 
 RHO0, K_REP, B = 3.0, 3.0, 0.9
 OFFSETS = np.array([[0, 0], [1, -1], [1, 1], [2, -2], [2, 2]], dtype=float)

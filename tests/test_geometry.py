@@ -7,8 +7,8 @@ import pytest
 import shapely
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from swarmfield import geometry
-from swarmfield.geometry import Boxes, Circles, Polygon, World
+from swarmfield.model import geometry
+from swarmfield.model.geometry import Boxes, Circles, Polygon, World
 
 
 def fd_gradient(f, X, h=1e-6):

@@ -11,15 +11,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import PAPER_41, SCENARIOS
+from swarmfield.engine.simulate import simulate
 from swarmfield.errors import ScenarioError
-from swarmfield.scenario import (
-    MAX_STEPS,
-    apply_overrides,
-    load_scenario,
-    scenario_from_dict,
-)
-from swarmfield.simulate import simulate
-from swarmfield.yamlio import MAX_DEPTH, parse_yaml, read_yaml
+from swarmfield.io.yamlio import MAX_DEPTH, parse_yaml, read_yaml
+from swarmfield.model.scenario import apply_overrides, load_scenario, scenario_from_dict
+from swarmfield.model.sections import MAX_STEPS
 
 GROUP1 = SCENARIOS / "paper-4.1-group1.yaml"
 
@@ -165,7 +161,7 @@ def test_too_many_uavs_or_pairs_are_refused():
 def test_a_culled_query_with_too_many_contacts_stops_with_an_error(monkeypatch):
     """Circles are culled, so their count is not capped; a reach that takes in too many
     pairs is refused before their memory is spent."""
-    from swarmfield import geometry
+    from swarmfield.model import geometry
 
     monkeypatch.setattr(geometry, "MAX_CONTACTS", 1000)
     world = geometry.World([geometry.Circles(np.zeros((50, 2)) + 0.5, np.full(50, 0.1))], 2)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from conftest import make
-from swarmfield import metrics
-from swarmfield.simulate import simulate
+from swarmfield.engine.simulate import simulate
+from swarmfield.results import metrics
 
 
 def test_min_uav_distance_equals_brute_force(rng):
@@ -47,7 +47,7 @@ def test_reformation_time_is_none_without_obstacles():
 
 
 def test_formation_error_counts_followers_after_the_last_zone_by_hand():
-    from swarmfield.metrics import formation_error
+    from swarmfield.results.metrics import formation_error
 
     X = np.zeros((4, 3, 2))
     goals = np.zeros((4, 3, 2))
@@ -63,7 +63,7 @@ def test_formation_error_counts_followers_after_the_last_zone_by_hand():
 
 
 def test_connectivity_is_the_fraction_of_frames_with_every_link_in_range():
-    from swarmfield.metrics import connectivity
+    from swarmfield.results.metrics import connectivity
 
     X = np.array([[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], [[0.0, 0.0], [3.0, 0.0], [4.0, 0.0]]])
     edges = np.array([[0, 1], [1, 2]])

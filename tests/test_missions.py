@@ -16,8 +16,9 @@ from typer.testing import CliRunner
 
 from conftest import DATA, SCENARIOS
 from swarmfield.cli import app
+from swarmfield.engine.simulate import simulate
 from swarmfield.errors import OptionError
-from swarmfield.missions import (
+from swarmfield.export.missions import (
     NAV_TAKEOFF,
     NAV_WAYPOINT,
     Origin,
@@ -27,9 +28,8 @@ from swarmfield.missions import (
     to_enu,
     waypoints,
 )
-from swarmfield.reproduce import scenario_path
-from swarmfield.scenario import load_scenario
-from swarmfield.simulate import simulate
+from swarmfield.model.scenario import load_scenario
+from swarmfield.studies.reproduce import scenario_path
 
 pytest.importorskip("pymap3d", reason="the missions extra (pymap3d) is not installed")
 runner = CliRunner()

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS
+from swarmfield.engine.simulate import simulate
 from swarmfield.errors import ScenarioError
-from swarmfield.motion import Motion, Track
+from swarmfield.io.yamlio import read_yaml
+from swarmfield.model.motion import Motion, Track
+from swarmfield.model.scenario import load_scenario, scenario_from_dict
 from swarmfield.plot.figures import trajectory
-from swarmfield.result import Status
-from swarmfield.scenario import load_scenario, scenario_from_dict
-from swarmfield.simulate import simulate
-from swarmfield.yamlio import read_yaml
+from swarmfield.results.result import Status
 
 CROSSING = read_yaml(SCENARIOS / "example-moving.yaml")
 
@@ -69,7 +69,7 @@ def test_the_field_sees_the_obstacle_where_it_is_now():
     t = 3.0
     static = copy.deepcopy(CROSSING)
     static["obstacles"] = [{"circle": {"center": [15, 12 - 3 * t], "radius": 1.5}}]
-    from swarmfield.planners import make_planner
+    from swarmfield.method.planners import make_planner
 
     X = moving.start + np.array([11, -0.5])
     a = make_planner(moving, np.random.default_rng(0)).step(t, X)

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS
+from swarmfield.engine.simulate import simulate
 from swarmfield.errors import MissingExtraError, ScenarioError, install_command
-from swarmfield.result import Status
-from swarmfield.scenario import load_scenario, scenario_from_dict
-from swarmfield.simulate import simulate
-from swarmfield.yamlio import read_yaml
+from swarmfield.io.yamlio import read_yaml
+from swarmfield.model.scenario import load_scenario, scenario_from_dict
+from swarmfield.results.result import Status
 
 pytest.importorskip("pyrvo", reason="planner orca needs the peers extra (pyrvo)")
 

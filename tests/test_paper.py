@@ -2,7 +2,7 @@
 
 At the paper's time step (5e-4) and with eq. 18's gain on the goal term only, every Table 2
 run lands within 10 % of the published t_end. At a tenth of the step the runs still reach the
-goal; only Group 3's smooth variant moves by more than 6 % (see the README).
+goal; only Group 3's smooth variant moves by more than 6 % (see docs/reproduction.md).
 """
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ from __future__ import annotations
 import pytest
 
 from conftest import DATA
-from swarmfield import paper
-from swarmfield.reproduce import run_experiment, scenario_path
-from swarmfield.scenario import load_scenario
-from swarmfield.simulate import simulate
+from swarmfield.engine.simulate import simulate
+from swarmfield.model.scenario import load_scenario
+from swarmfield.studies import paper
+from swarmfield.studies.reproduce import run_experiment, scenario_path
 
 #: Largest relative t_end error against the paper at the paper's time step.
 PAPER_TOLERANCE = 0.10
@@ -43,7 +43,7 @@ def test_table2_runs_reach_the_goal_without_collisions(table2, group, s):
 def test_converged_runs_reach_the_goal_close_to_the_paper_step(table2, group, s):
     """At dt / 10 every run still reaches the goal without collision, and t_end moves by less
     than 6 %, except Group 3 smooth, whose 5e-4 run is 21 % slower than its converged value
-    (the README says so)."""
+    (docs/reproduction.md says so)."""
     row = table2[f"group{group}-{s}"]
     fine = row.converged
     assert fine["dt"] == pytest.approx(5e-5)

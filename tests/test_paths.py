@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from conftest import make
-from swarmfield.geometry import Boxes, Circles, Polygon, World
-from swarmfield.metrics import path_ratios
-from swarmfield.paths import shortest_paths
-from swarmfield.simulate import simulate
+from swarmfield.engine.simulate import simulate
+from swarmfield.model.geometry import Boxes, Circles, Polygon, World
+from swarmfield.results.metrics import path_ratios
+from swarmfield.results.paths import shortest_paths
 
 
 def box_world() -> World:
@@ -72,8 +72,8 @@ def test_path_ratio_of_a_run_and_its_3d_reason():
 
 
 def test_no_path_ratio_in_3d_or_without_reaching_the_goal():
-    from swarmfield.reproduce import scenario_path
-    from swarmfield.scenario import load_scenario
+    from swarmfield.model.scenario import load_scenario
+    from swarmfield.studies.reproduce import scenario_path
 
     r3 = simulate(load_scenario(scenario_path("example-3d.yaml")))
     assert r3.reached and path_ratios(r3) == (None, path_ratios(r3)[1])
@@ -91,7 +91,7 @@ def full_graph_paths(world: World, starts: np.ndarray, ends: np.ndarray) -> np.n
     from scipy.sparse.csgraph import dijkstra
     from shapely.ops import unary_union
 
-    from swarmfield.paths import _GRAZE, PATH_MARGIN, _convex_corners
+    from swarmfield.results.paths import _GRAZE, PATH_MARGIN, _convex_corners
 
     margin = min(PATH_MARGIN, 0.5 * world.clearance(np.vstack([starts, ends])).min())
     merged = unary_union([o for s in world.shapes for o in s.outlines(margin)])
@@ -113,8 +113,8 @@ def full_graph_paths(world: World, starts: np.ndarray, ends: np.ndarray) -> np.n
 def test_tangent_edges_give_the_full_visibility_graph_paths(family, index):
     """Only edges tangent at their corners are tested for sight (the reduced visibility
     graph); the lengths equal those of the full graph, built one segment at a time."""
-    from swarmfield.scenario import scenario_from_dict
-    from swarmfield.worlds import generate
+    from swarmfield.model.scenario import scenario_from_dict
+    from swarmfield.studies.worlds import generate
 
     sc = scenario_from_dict(generate(family, 0, index, {"uavs": 2}))
     f = sc.formation_model

@@ -13,9 +13,9 @@ from matplotlib.colors import to_hex
 from PIL import Image
 
 from swarmfield import plot
-from swarmfield.reproduce import scenario_path
-from swarmfield.scenario import load_scenario
-from swarmfield.simulate import simulate
+from swarmfield.engine.simulate import simulate
+from swarmfield.model.scenario import load_scenario
+from swarmfield.studies.reproduce import scenario_path
 
 matplotlib.use("Agg")
 
@@ -87,8 +87,8 @@ def _overlap(a, b) -> float:
 @pytest.fixture(scope="module")
 def run_polygons():
     """A generated world of polygons with a six-UAV grid formation (legend and data)."""
-    from swarmfield.scenario import scenario_from_dict
-    from swarmfield.worlds import generate
+    from swarmfield.model.scenario import scenario_from_dict
+    from swarmfield.studies.worlds import generate
 
     data = generate("polygons", 0, 0, {"uavs": 6, "shape": "grid"})
     data["sim"]["t_max"] = 0.5
@@ -210,7 +210,7 @@ def test_animation_writes_the_requested_frames(run_2d, tmp_path, suffix):
 def test_importing_and_running_the_core_does_not_import_matplotlib():
     code = (
         "import sys, swarmfield\n"
-        "from swarmfield.reproduce import scenario_path\n"
+        "from swarmfield.studies.reproduce import scenario_path\n"
         "r = swarmfield.simulate(swarmfield.load_scenario(scenario_path('paper-4.1-group3.yaml'),"
         " ['sim.t_max=0.01']))\n"
         "from swarmfield import cli\n"

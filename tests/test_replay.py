@@ -15,13 +15,13 @@ from typer.testing import CliRunner
 
 from conftest import PAPER_41, SCENARIOS
 from swarmfield.cli import app
+from swarmfield.engine.simulate import simulate
 from swarmfield.errors import MissingExtraError
-from swarmfield.reproduce import scenario_path
-from swarmfield.scenario import load_scenario, scenario_from_dict
-from swarmfield.simulate import simulate
+from swarmfield.model.scenario import load_scenario, scenario_from_dict
+from swarmfield.studies.reproduce import scenario_path
 
 pytest.importorskip("plotly", reason="the view extra (plotly) is not installed")
-from swarmfield import replay
+from swarmfield.export import replay
 
 runner = CliRunner()
 BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")

@@ -9,7 +9,8 @@ import pytest
 
 from conftest import DATA, PAPER_41
 from swarmfield.errors import ScenarioError
-from swarmfield.scenario import apply_overrides, load_scenario, scenario_from_dict
+from swarmfield.method.control import Controller
+from swarmfield.model.scenario import apply_overrides, load_scenario, scenario_from_dict
 
 
 def test_the_issue_example_means_what_the_paper_means():
@@ -25,7 +26,7 @@ def test_the_issue_example_means_what_the_paper_means():
     # Eq. 2: follower 2's target trails the leader by D_2 = (1, -1).
     np.testing.assert_array_equal(f.targets(sc.start)[1], [0, 12])
     np.testing.assert_array_equal(sc.per_uav("h"), [13, 1.7, 1.7, 1.7, 1.7])
-    assert sc.controller.label == "sat/fixed-time"
+    assert Controller.of(sc.planner.controller).label == "sat/fixed-time"
     assert sc.world.n_obstacles == 1
 
 
@@ -167,7 +168,7 @@ def test_overrides_are_typed_yaml_and_validated():
     sc = scenario_from_dict(data)
     assert sc.sim.dt == 2e-4
     np.testing.assert_array_equal(sc.gamma, 1.0)
-    assert sc.controller.s == "sign"
+    assert sc.planner.controller.s == "sign"
     assert PAPER_41["sim"]["dt"] == 1e-4  # the input is not modified
 
 

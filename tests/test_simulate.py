@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from conftest import PAPER_41, make, single_uav
+from swarmfield.engine.simulate import simulate
 from swarmfield.errors import OutputError
-from swarmfield.result import Result, Status
-from swarmfield.scenario import apply_overrides, scenario_from_dict
-from swarmfield.simulate import simulate
+from swarmfield.model.scenario import apply_overrides, scenario_from_dict
+from swarmfield.results.result import Result, Status
 
 
 def through_circle(**sim):
@@ -49,7 +49,7 @@ def test_collision_can_be_recorded_and_the_run_goes_on():
 def test_clearance_guard_keeps_uavs_out():
     r = simulate(through_circle(min_clearance=0.2, t_max=0.2))
     assert r.status is Status.TIMEOUT and r.collisions == 0
-    from swarmfield.simulate import GUARD_SLACK
+    from swarmfield.engine.loop import GUARD_SLACK
 
     assert r.min_obstacle_clearance >= 0.2 - r.steps * GUARD_SLACK
     assert r.min_obstacle_clearance < 0.201  # it did get close: the guard held it
@@ -162,8 +162,8 @@ def test_planner_can_be_switched_and_apf_stalls_behind_the_obstacle():
 
 def test_guard_never_lets_a_fast_uav_through_a_thin_wall(rng):
     """Steps far longer than the wall is thick: the swept path is checked, not its end."""
-    from swarmfield.geometry import Boxes, World
-    from swarmfield.simulate import guard_steps
+    from swarmfield.engine.loop import guard_steps
+    from swarmfield.model.geometry import Boxes, World
 
     world = World([Boxes(np.array([[4.9, -50.0]]), np.array([5.1, 50.0]))], dim=2)
     X = np.column_stack([rng.uniform(0, 4.5, 200), rng.uniform(-5, 5, 200)])
@@ -179,8 +179,8 @@ def test_guard_never_lets_a_fast_uav_through_a_thin_wall(rng):
 
 
 def test_guard_leaves_steps_clear_of_obstacles_unchanged(rng):
-    from swarmfield.geometry import Circles, World
-    from swarmfield.simulate import guard_steps
+    from swarmfield.engine.loop import guard_steps
+    from swarmfield.model.geometry import Circles, World
 
     world = World([Circles(np.zeros((1, 2)), np.array([1.0]))], dim=2)
     X = np.array([[5.0, 0.0], [0.0, 3.0]])

@@ -15,15 +15,15 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from conftest import interrupt_command
-from swarmfield import sweep as sw
 from swarmfield.cli import app
+from swarmfield.engine.simulate import simulate
 from swarmfield.errors import OutputError, SwarmfieldError, SweepError
-from swarmfield.reproduce import run_experiment
-from swarmfield.scenario import apply_overrides, scenario_from_dict
-from swarmfield.simulate import simulate
-from swarmfield.traps import result_row, trap_world, validated
-from swarmfield.worlds import generate
-from swarmfield.yamlio import dump_yaml
+from swarmfield.io.yamlio import dump_yaml
+from swarmfield.model.scenario import apply_overrides, scenario_from_dict
+from swarmfield.studies import sweep as sw
+from swarmfield.studies.reproduce import run_experiment
+from swarmfield.studies.traps import result_row, trap_world, validated
+from swarmfield.studies.worlds import generate
 
 runner = CliRunner()
 
@@ -197,7 +197,7 @@ def test_table2_sweep_is_the_papers_table2():
 
 
 def test_traps_sweep_is_the_trap_benchmark(tmp_path):
-    from swarmfield.traps import run_bench
+    from swarmfield.studies.traps import run_bench
 
     study = sw.load_sweep("traps")
     assert sw.count_runs(study) == 600
@@ -393,7 +393,8 @@ def test_a_local_sweep_does_not_import_dask(tmp_path):
 
     code = (
         "import sys\n"
-        "from swarmfield import cli, sweep\n"
+        "from swarmfield import cli\n"
+        "from swarmfield.studies import sweep\n"
         f"s = sweep.load_sweep({str(write(tmp_path, SMALL))!r})\n"
         f"sweep.run_sweep(s, {str(tmp_path / 'out')!r}, jobs=1)\n"
         "assert not {'dask', 'distributed'} & set(sys.modules), 'dask imported'\n"

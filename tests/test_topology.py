@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmfield import topology
+from swarmfield.model import topology
 
 PAPER_EDGES = [(0, 1), (0, 3), (0, 4), (1, 2), (2, 3), (3, 4)]
 
@@ -44,7 +44,7 @@ def test_connectivity():
 
 
 def test_laplacian_without_cut_links_drops_them():
-    from swarmfield.formation import Formation
+    from swarmfield.model.formation import Formation
 
     f = Formation(np.zeros(2), np.zeros((5, 2)), np.array(PAPER_EDGES))
     cut = np.array([True, False, False, False, True, False])  # links 1-2 and 3-4

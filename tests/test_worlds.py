@@ -9,9 +9,9 @@ from typer.testing import CliRunner
 
 from swarmfield.cli import app
 from swarmfield.errors import ScenarioError
-from swarmfield.scenario import load_scenario, scenario_from_dict
-from swarmfield.traps import trap_world
-from swarmfield.worlds import BODY, FAMILIES, FREE_RADIUS, formation, generate
+from swarmfield.model.scenario import load_scenario, scenario_from_dict
+from swarmfield.studies.traps import trap_world
+from swarmfield.studies.worlds import BODY, FAMILIES, FREE_RADIUS, formation, generate
 
 
 @pytest.mark.parametrize("family", list(FAMILIES))

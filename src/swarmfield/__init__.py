@@ -7,11 +7,11 @@ The three hops from a scenario file to a result::
     result.save("runs/demo")
 """
 
+from swarmfield.engine.simulate import simulate, simulate_batch
 from swarmfield.errors import ScenarioError, SwarmfieldError
-from swarmfield.planners import PLANNERS, Planner
-from swarmfield.result import Result, Status
-from swarmfield.scenario import Scenario, load_scenario, scenario_from_dict
-from swarmfield.simulate import simulate
+from swarmfield.method.planners import PLANNERS, Planner
+from swarmfield.model.scenario import Scenario, load_scenario, scenario_from_dict
+from swarmfield.results.result import Result, Status
 
 __version__ = "0.1.0"
 
@@ -27,4 +27,5 @@ __all__ = [
     "load_scenario",
     "scenario_from_dict",
     "simulate",
+    "simulate_batch",
 ]

@@ -1,6 +1,6 @@
 """Exceptions raised by swarmfield.
 
-Every problem a user can cause is a :class:`SwarmfieldError` whose message is one line that
+Every problem a user can cause is a [`SwarmfieldError`][] whose message is one line that
 names the offending field, file or option, so the command-line tool prints it as it is and
 exits with status 2. Anything else reaching the command line is a bug (status 3).
 """
@@ -67,6 +67,6 @@ def install_command(extra: str) -> str:
 
 
 def missing_extra(what: str, extra: str) -> MissingExtraError:
-    """The :class:`MissingExtraError` for ``what`` (e.g. "planner orca needs the pyrvo
+    """The [`MissingExtraError`][] for ``what`` (e.g. "planner orca needs the pyrvo
     package"), ending with the install command that fits this installation."""
     return MissingExtraError(f"{what}: {install_command(extra)}")

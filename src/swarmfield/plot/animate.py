@@ -4,7 +4,7 @@ radius), obstacles and their zones (where they are at each frame, when they move
 Frames are drawn one at a time into a writer (``grab_frame``): with ``imageio-ffmpeg``
 installed (the ``video`` extra) every format is piped to its packaged ffmpeg and memory stays
 flat however long the run; without it, GIFs are assembled by Pillow, which keeps the frames
-until the end, so their number is capped at :data:`PILLOW_MAX_FRAMES`.
+until the end, so their number is capped at `PILLOW_MAX_FRAMES`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from matplotlib import animation
 
 from swarmfield.errors import OptionError, OutputError, install_command, missing_extra
 from swarmfield.plot.figures import draw_bodies, draw_obstacles, uav_colours
-from swarmfield.result import Result
+from swarmfield.results.result import Result
 
 #: Most frames a Pillow-written GIF may hold (Pillow keeps them all in memory).
 PILLOW_MAX_FRAMES = 600

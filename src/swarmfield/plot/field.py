@@ -17,9 +17,10 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from scipy.optimize import minimize
 
-from swarmfield.fields import aapf, apf
+from swarmfield.method.fields import aapf, apf
+from swarmfield.model.scenario import Scenario
+from swarmfield.model.sections import MAX_PAIRS
 from swarmfield.plot.figures import draw_obstacles
-from swarmfield.scenario import MAX_PAIRS, Scenario
 
 #: Planners whose repulsion is the goal-scaled one of eqs. 12-16.
 _AAPF_FAMILY = ("aapf", "dsa-aapf")
@@ -43,8 +44,8 @@ def leader_field(scenario: Scenario, points: np.ndarray) -> tuple[np.ndarray, np
 
 
 def _on_grid(scenario: Scenario, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`leader_field` and the clearance at many points, in chunks of at most
-    :data:`~swarmfield.scenario.MAX_PAIRS` point-obstacle pairs, so memory stays bounded."""
+    """[`leader_field`][] and the clearance at many points, in chunks of at most
+    `MAX_PAIRS` point-obstacle pairs, so memory stays bounded."""
     chunk = max(1, MAX_PAIRS // max(1, scenario.field_elements))
     U, F, clearance = [], [], []
     for s in range(0, points.shape[0], chunk):
@@ -109,7 +110,7 @@ def field_map(
     scenario: Scenario, ax: Axes | None = None, resolution: int = 200, margin: float = 2.0
 ) -> tuple[Figure, dict]:
     """Heat map and contours of the leader's ``U``, streamlines of its force, obstacles and the
-    local minima found by :func:`local_minima` (2D scenarios)."""
+    local minima found by [`local_minima`][] (2D scenarios)."""
     if scenario.dim != 2:
         raise ValueError("field maps are 2D; this scenario is 3D")
     if ax is None:

@@ -1,8 +1,8 @@
 """Figures of a run: trajectories, deviations and speeds (the paper's Figs. 13-22 and more).
 
-Every function takes a :class:`~swarmfield.result.Result` and an optional matplotlib ``ax`` (or
-``axes``), draws, and returns the figure with a dict of the artists it made, so callers and
-tests can inspect them. Nothing here calls ``show()``.
+Every function takes a [`Result`][swarmfield.results.result.Result] and an optional matplotlib
+``ax`` (or ``axes``), draws, and returns the figure with a dict of the artists it made, so callers
+and tests can inspect them. Nothing here calls ``show()``.
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from matplotlib.path import Path as MplPath
 from shapely.geometry import Point, box
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from swarmfield.geometry import Boxes, Circles, Polygon, World
-from swarmfield.result import Result
-from swarmfield.scenario import Scenario
+from swarmfield.model.geometry import Boxes, Circles, Polygon, World
+from swarmfield.model.scenario import Scenario
+from swarmfield.results.result import Result
 
 LEADER_COLOUR = "black"
 OBSTACLE_COLOUR = "0.25"
@@ -169,7 +169,7 @@ def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tup
     ``uavs.radius`` is set), obstacles and zones, start and goal markers, the
     formation's communication links at ``instants`` evenly spaced times, and escape events
     (where each began and ended). Moving obstacles are drawn at ``t = 0`` with their paths and
-    their outlines at ``t_end`` (:func:`obstacle_tracks`). 2D runs; see :func:`trajectory_3d`
+    their outlines at ``t_end`` ([`obstacle_tracks`][]). 2D runs; see [`trajectory_3d`][]
     for 3D.
     """
     sc = result.scenario
@@ -394,11 +394,11 @@ def save_run_figures(
 
 def save_figure(fig: Figure, path: Any, dpi: int = 110) -> None:
     """Save and close ``fig``; the file appears whole or not at all
-    (:func:`swarmfield.outdir.write_file`), its format given by the suffix."""
+    ([`swarmfield.io.folders.write_file`][]), its format given by the suffix."""
     import io
     from pathlib import Path
 
-    from swarmfield.outdir import write_file
+    from swarmfield.io.folders import write_file
 
     path = Path(path)
     buffer = io.BytesIO()

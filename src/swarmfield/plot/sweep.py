@@ -93,7 +93,7 @@ def _note(metric: str, band: bool) -> str:
 
 def sweep_figure(table: Any, x: str, y: str | None, metric: str, by: str) -> Figure:
     """The figure of ``metric`` against ``x`` (and ``y``) per value of ``by``, from the rows
-    of :func:`swarmfield.sweep.read_runs`."""
+    of [`swarmfield.studies.sweep.read_runs`][]."""
     rows = _check(table, {"--x": x, "--y": y, "--by": by}, metric)
     groups = _values(rows, by)
     if y is None:

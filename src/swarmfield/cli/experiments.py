@@ -1,0 +1,349 @@
+"""The commands that fly many runs: reproduce (the paper's experiments), bench traps, bench
+world, compare."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from swarmfield.cli.app import (
+    ForceOpt,
+    QuietOpt,
+    SetOpt,
+    app,
+    command,
+    console,
+    names_option,
+    progress_bar,
+    runs_table,
+    vec,
+)
+from swarmfield.errors import OptionError
+from swarmfield.io.folders import check_file, check_target, staged
+from swarmfield.method.planners import PLANNERS
+from swarmfield.results.result import Result
+from swarmfield.studies.reproduce import EXPERIMENTS, Comparison, error_summary, run_experiment
+
+
+def _pct(error: float | None) -> str:
+    return "-" if error is None else f"{100 * error:+.1f} %"
+
+
+def _signs(v: list[float]) -> str:
+    return "".join("-" if x < 0 else "+" for x in v)
+
+
+def _worst(s: dict) -> tuple[int, list[float]]:
+    """The UAV farthest from its target at the end (1-based) and its deviation."""
+    norms = [sum(x * x for x in v) for v in s["final_deviation"]]
+    i = norms.index(max(norms))
+    return i + 1, s["final_deviation"][i]
+
+
+def _comparison_table(title: str, rows: list[Comparison]) -> Table:
+    escape = not any(r.paper.deviation for r in rows)
+    columns = ["run", "dt", "status", "t_end", "paper", "error"]
+    if escape:
+        columns += ["leader path", "leader ratio", "worst ratio", "escapes (failed)"]
+    else:
+        columns += ["t_end dt/10", "error dt/10", "worst V_i(t_end)", "paper V", "signs"]
+    table = Table(title=title)
+    for col in [*columns, "collisions"]:
+        left = col in ("run", "status", "signs")
+        table.add_column(col, justify="left" if left else "right", no_wrap=True)
+    for r in rows:
+        s = r.summary
+        status = "escaped" if escape and s["reached"] else s["status"].replace("goal_", "")
+        cells = [r.label, f"{s['dt']:g}", status, f"{s['t_end']:.4g}", f"{r.paper.t_end:g}"]
+        cells += [_pct(r.error)]
+        if escape:
+            ratios = s["path_ratio"]
+            cells += [f"{s['path_length'][0]:.2f}"]
+            cells += ["-", "-"] if ratios is None else [f"{ratios[0]:.2f}", f"{max(ratios):.2f}"]
+            cells += [f"{s['escapes']} ({s['escape_failures']})"]
+        else:
+            c = r.converged
+            cells += ["-", "-"] if c is None else [f"{c['t_end']:.4g}", _pct(r.converged_error)]
+            uav, worst = _worst(s)
+            cells += [f"{vec(worst, 4)} UAV {uav}", vec(list(r.paper.deviation), 4)]
+            cells += [f"{_signs(worst)} / {_signs(r.paper.deviation)}"]
+        table.add_row(*cells, str(s["collisions"]))
+    return table
+
+
+@command()
+def reproduce(
+    experiment: Annotated[str, typer.Argument(help=f"One of: {', '.join(EXPERIMENTS)}.")],
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="Save every run and comparison.json here.")
+    ] = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Re-run one of the paper's experiments and compare with its published figures."""
+    if experiment not in EXPERIMENTS:
+        raise OptionError(
+            f"experiment: unknown {experiment!r}, expected one of {list(EXPERIMENTS)}"
+        )
+    if out is not None:
+        check_target(out, force)
+    results: dict[str, Result] = {}
+    folder_context = (
+        contextlib.nullcontext(None)
+        if out is None
+        else staged(out, force, {"kind": "reproduce", "experiment": experiment})
+    )
+    with folder_context as folder, progress_bar(f"reproduce {experiment}", quiet) as progress:
+        task = progress.add_task("runs", total=len(list(EXPERIMENTS[experiment]())))
+
+        def done(row: Comparison, result: Result) -> None:
+            if folder is not None:
+                from swarmfield.studies.report import write_figures
+
+                write_figures(result, folder / row.label)
+                results[row.label] = result
+            progress.advance(task)
+
+        rows = run_experiment(experiment, folder, on_run=done)
+        if folder is not None:
+            from swarmfield.studies.report import side_by_side, write_report
+
+            extra = []
+            if experiment == "escape":
+                from swarmfield.studies.paper import ESCAPE
+
+                for trap in ESCAPE:
+                    pair = {k: results[k] for k in (f"{trap}-apf", f"{trap}-dsa-aapf")}
+                    extra.append(side_by_side(pair, folder / f"{trap}-apf-vs-dsa-aapf.png"))
+            report = write_report(experiment, rows, folder, extra)
+    if not quiet:
+        console.print(_comparison_table(f"{experiment}: ours vs the paper", rows))
+        for line in error_summary(rows):
+            console.print(line)
+        unexpected = [r.label for r in rows if not r.as_expected]
+        if unexpected:
+            console.print(f"[red]did not reach the goal:[/] {', '.join(unexpected)}")
+        if out is not None:
+            console.print(
+                f"wrote {escape(str(out))}/ ({len(rows)} runs with figures, comparison.json, "
+                f"{report.name})"
+            )
+    raise typer.Exit(0 if all(r.as_expected for r in rows) else 1)
+
+
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks on generated worlds.")
+#: The benchmark's table of runs inside its --out folder.
+RUNS = "runs.parquet"
+app.add_typer(bench_app, name="bench")
+
+
+@command("traps", group=bench_app)
+def bench_traps(
+    planners: Annotated[
+        str, typer.Option("--planners", help="Comma-separated planner names.")
+    ] = "apf,sa-apf,dsa-aapf",
+    count: Annotated[int, typer.Option("--n", min=1, help="How many trap worlds.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the world generator.")] = 0,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Folder for runs.parquet (one row per run)."),
+    ] = None,
+    uavs: Annotated[int, typer.Option("--uavs", min=1, max=5, help="UAVs per formation.")] = 5,
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
+    ] = None,
+    overrides: SetOpt = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Run planners on seeded U-shaped trap worlds and tabulate how often each gets out.
+
+    Ctrl-C stops the batch within a second and keeps every finished run (in --out).
+    """
+    from swarmfield.studies.traps import bench_table, check_overrides, run_bench
+
+    names = names_option("--planners", planners, PLANNERS)
+    sets = list(overrides or [])
+    check_overrides(sets, uavs)
+    if out is not None:
+        check_target(out, force)
+    total = count * len(names)
+    marker = {"kind": "bench", "planners": names, "worlds": count, "seed": seed}
+    batch = run_bench(names, count, seed, n_uavs=uavs, jobs=jobs, sets=sets)
+    rows, interrupted = _collect(batch, total, "trap runs", out, force, marker, quiet)
+    done = f"interrupted: {len(rows)} of {total} runs, " if interrupted else ""
+    title = f"{done}{count} trap worlds, seed {seed}, {uavs} UAVs (median / p90)"
+    table = runs_table(title, bench_table(rows), ("planner",))
+    if not quiet:
+        console.print(table)
+        for name in names:
+            refusals = [r for r in rows if r["planner"] == name and r["status"] == "refused"]
+            if refusals:
+                console.print(
+                    f"{name}: {len(refusals)} worlds refused by the overrides, e.g. "
+                    f"{escape(refusals[0]['refused'])}"
+                )
+            failed = [
+                r["index"]
+                for r in rows
+                if r["planner"] == name and not r["reached"] and r["status"] != "refused"
+            ]
+            if failed:
+                shown = ", ".join(map(str, failed[:40])) + (" ..." if len(failed) > 40 else "")
+                console.print(
+                    f"{name} did not reach the goal in worlds {shown} "
+                    f"(swarmfield bench world {seed} INDEX writes one as a scenario)"
+                )
+    _finish(out, rows, total, interrupted, quiet)
+
+
+def _collect(
+    batch: Iterator[dict[str, Any]],
+    total: int,
+    label: str,
+    out: Path | None,
+    force: bool,
+    marker: dict[str, Any],
+    quiet: bool,
+    extra: Callable[[Path, list[dict[str, Any]]], None] | None = None,
+) -> tuple[list[dict[str, Any]], bool]:
+    """Rows of a batch of runs with a progress bar, written as they come to ``out/runs.parquet``
+    (a staged folder: complete or absent); Ctrl-C stops it and keeps the finished rows.
+    ``extra(folder, rows)`` adds files to a finished batch's folder before it is published.
+    Returns the rows and whether the batch was interrupted."""
+    from swarmfield.studies.traps import RunsWriter
+
+    rows: list[dict[str, Any]] = []
+    interrupted = False
+    folder_context = contextlib.nullcontext(None) if out is None else staged(out, force, marker)
+    with folder_context as folder:
+        writer = contextlib.nullcontext(None) if folder is None else RunsWriter(folder / RUNS)
+        with (
+            writer as runs_file,
+            progress_bar(label, quiet) as progress,
+            contextlib.closing(batch),
+        ):
+            task = progress.add_task("runs", total=total)
+            try:
+                for row in batch:
+                    rows.append(row)
+                    if runs_file is not None:
+                        runs_file.add(row)
+                    progress.advance(task)
+            except KeyboardInterrupt:
+                if not rows:
+                    raise
+                interrupted = True
+        if folder is not None and extra is not None and not interrupted:
+            extra(folder, rows)
+        marker.update(complete=not interrupted, runs=len(rows))
+    return rows, interrupted
+
+
+def _finish(
+    out: Path | None, rows: list[dict[str, Any]], total: int, interrupted: bool, quiet: bool
+) -> None:
+    """Say where the rows went; an interrupted batch exits 130."""
+    if out is not None and (interrupted or not quiet):
+        console.print(f"wrote {escape(str(out / RUNS))} ({len(rows)} rows)")
+    if interrupted:
+        kept = "kept in --out" if out is not None else "not saved (no --out)"
+        typer.echo(f"interrupted after {len(rows)} of {total} runs; finished rows {kept}", err=True)
+        raise typer.Exit(130)
+
+
+@command("compare")
+def compare(
+    traps: Annotated[
+        int, typer.Option("--traps", min=0, help="How many generated trap worlds.")
+    ] = 20,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the trap worlds.")] = 0,
+    variants: Annotated[
+        str | None,
+        typer.Option("--variants", help="Comma-separated variants (default: all)."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Folder for runs.parquet and table.md."),
+    ] = None,
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
+    ] = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Fly every planner on the same shipped and generated worlds, side by side.
+
+    The variants are apf, aapf, dsa-aapf (with and without separation) and orca; the worlds an
+    open field, a crossing, a moving obstacle and generated traps.
+
+    Ctrl-C stops the batch within a second and keeps every finished run (in --out).
+    """
+    from swarmfield.studies.compare import SHIPPED, VARIANTS, markdown_table, run_compare
+    from swarmfield.studies.traps import bench_table
+
+    names = names_option(
+        "--variants", ",".join(VARIANTS) if variants is None else variants, VARIANTS
+    )
+    if out is not None:
+        check_target(out, force)
+    total = (len(SHIPPED) + traps) * len(names)
+    marker = {"kind": "compare", "variants": names, "traps": traps, "seed": seed}
+    by = ("world", "variant")
+
+    def table_md(folder: Path, rows: list[dict[str, Any]]) -> None:
+        (folder / "table.md").write_text(markdown_table(bench_table(rows, by)), encoding="utf-8")
+
+    batch = run_compare(traps, seed, jobs, names)
+    rows, interrupted = _collect(
+        batch, total, "comparison runs", out, force, marker, quiet, table_md
+    )
+    done = f"interrupted: {len(rows)} of {total} runs; " if interrupted else ""
+    title = f"{done}shipped worlds and {traps} trap worlds of seed {seed} (median / p90)"
+    if not quiet:
+        console.print(runs_table(title, bench_table(rows, by), by))
+    _finish(out, rows, total, interrupted, quiet)
+
+
+@command("world", group=bench_app)
+def bench_world(
+    seed: Annotated[int, typer.Argument(min=0, help="Generator seed.")],
+    index: Annotated[int, typer.Argument(min=0, help="World number.")],
+    family: Annotated[
+        str, typer.Option("--family", help="World family (see the user guide's world families).")
+    ] = "traps",
+    params: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--param",
+            metavar="KEY=VALUE",
+            help="A family parameter, key=value (e.g. density=2). Repeatable.",
+        ),
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="Scenario file.", show_default="FAMILY.yaml")
+    ] = None,
+    uavs: Annotated[
+        int | None, typer.Option("--uavs", min=1, max=100, help="UAVs per formation.")
+    ] = None,
+) -> None:
+    """Write world INDEX of SEED of a world family as a scenario file."""
+    from swarmfield.io.folders import write_file
+    from swarmfield.io.yamlio import dump_yaml
+    from swarmfield.model.scenario import parse_assignments
+    from swarmfield.studies.worlds import generate
+
+    target = Path(f"{'trap' if family == 'traps' else family}.yaml") if out is None else out
+    check_file(target, "--out", (".yaml", ".yml"))
+    values: dict[str, Any] = dict(parse_assignments(params or [], "--param", "key=value"))
+    if uavs is not None:
+        values["uavs"] = uavs
+    data = generate(family, seed, index, values)
+    write_file(target, dump_yaml(data).encode())
+    console.print(f"wrote {escape(str(target))} ({escape(data['description'])})")

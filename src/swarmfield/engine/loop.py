@@ -1,0 +1,250 @@
+"""The numpy loop: explicit Euler on ``dX/dt = u`` (eq. 1), the specification of every run.
+
+Each step the planner is asked for velocities at the current positions; all UAVs move from the
+same state. The compiled engine ([`swarmfield.engine.compiled`][]) takes the same steps and is
+tested against this loop. The run stops at the first of:
+
+* ``collision``: a UAV's body touches an obstacle (signed distance <= ``uavs.radius``), two
+  bodies overlap ([`swarmfield.model.bodies`][]), or a UAV's last step's segment passed through
+  one (checked exactly, [`crossed`][swarmfield.model.geometry.World.crossed], for every step
+  long enough to reach an obstacle, so no step tunnels through a thin wall unseen), unless
+  ``sim.collision`` is ``record``, in which case entries are counted and the run goes on;
+* ``goal_reached``: ``max_i ||X_i - X_gi|| < sim.tol``; ``t_end`` is that time;
+* ``diverged``: a velocity or position is not finite, or a UAV is farther than
+  `BLOWUP_FACTOR` scene sizes from the scene;
+* ``timeout``: ``t = sim.t_max``.
+
+Moving obstacles are where they are at each step's time
+([`at`][swarmfield.model.geometry.World.at]): the fields and the collision test use the step's
+start, the guard and the segment test its end, so a moving obstacle that reaches a UAV between
+two steps is seen at the next one (an obstacle thinner than its own displacement per step could
+pass a UAV unseen).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from swarmfield.method.planners import make_planner
+from swarmfield.model.bodies import BodyContacts
+from swarmfield.model.geometry import World
+from swarmfield.model.scenario import Scenario
+from swarmfield.model.vehicle import Vehicle, limit_norm
+from swarmfield.results.result import Result, Status
+
+#: A UAV farther than this many scene sizes outside the scene's bounding box has blown up.
+BLOWUP_FACTOR = 100.0
+#: Sphere-tracing iterations of the clearance guard per step.
+GUARD_ITERATIONS = 32
+#: How far below its floor the guard lets a UAV come in one step (so a UAV at its floor can
+#: still move away: the room it has doubles with every sphere-tracing iteration).
+GUARD_SLACK = 1e-9
+#: ``progress`` is called this many times over ``t_max``.
+PROGRESS_STEPS = 200
+
+
+def describe_stop(reason: str, t: float, step: int, **detail: Any) -> tuple[Status, str]:
+    """The status and message of a stop, for both engines.
+
+    ``reason`` is ``obstacle`` (``uav``, 0-based, and ``how``), ``bodies`` (``pair``),
+    ``goal``, ``timeout`` (``t_max``, ``deviation``), ``velocity`` or ``blew_up``.
+    """
+    if reason == "obstacle":
+        return Status.COLLISION, f"UAV {detail['uav'] + 1} {detail['how']} an obstacle by t={t:.6g}"
+    if reason == "bodies":
+        i, j = detail["pair"]
+        return Status.COLLISION, f"UAVs {i + 1} and {j + 1} overlap at t={t:.6g}"
+    if reason == "goal":
+        return Status.GOAL_REACHED, f"goal reached at t={t:.6g}"
+    if reason == "timeout":
+        return (
+            Status.TIMEOUT,
+            f"t_max={detail['t_max']:g} reached, deviation {detail['deviation']:.3g}",
+        )
+    if reason == "velocity":
+        return Status.DIVERGED, f"non-finite velocity at step {step} (t={t:.6g})"
+    return Status.DIVERGED, f"state blew up at step {step} (t={t:.6g})"
+
+
+def scene_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The scenario's extent grown by `BLOWUP_FACTOR` scene sizes, for blow-up tests."""
+    lo, hi = scenario.extent()
+    margin = BLOWUP_FACTOR * (float(np.max(hi - lo)) + 1.0)
+    return lo - margin, hi + margin
+
+
+def guard_steps(
+    world: World, X: np.ndarray, dX: np.ndarray, clearance: np.ndarray, level: float | np.ndarray
+) -> np.ndarray:
+    """Shorten steps so no UAV comes closer than ``level`` to an obstacle on its way.
+
+    Sphere tracing along each step: a UAV whose clearance is ``c`` can move ``c - floor`` in
+    any direction without coming closer than ``floor``; it advances by that much, up to
+    `GUARD_ITERATIONS` times, and stops where it can no longer advance. The floor is
+    ``level``, or the clearance at the start of the step for a UAV already closer (it may move
+    along or away, not closer), less a slack of `GUARD_SLACK` that lets it leave. The
+    whole segment is checked, not just its end, so no step can pass through a thin wall, and a
+    UAV that starts outside every obstacle stays outside, whatever its speed.
+    """
+    length = np.linalg.norm(dX, axis=1)
+    floor = np.minimum(level, np.maximum(clearance, 0.0)) - GUARD_SLACK
+    travelled = np.where(length <= clearance - floor, length, 0.0)
+    active = np.flatnonzero(travelled < length)
+    direction = dX[active] / length[active, None]
+    for _ in range(GUARD_ITERATIONS):
+        if active.size == 0:
+            break
+        here = X[active] + travelled[active, None] * direction
+        room = world.clearance(here) - floor[active]
+        moving = room > 1e-12 * (1.0 + length[active])
+        travelled[active] = np.minimum(travelled[active] + np.maximum(room, 0.0), length[active])
+        keep = moving & (travelled[active] < length[active])
+        active, direction = active[keep], direction[keep]
+    scale = np.divide(travelled, length, out=np.zeros_like(length), where=length > 0)
+    return dX * scale[:, None]
+
+
+def _tunnelled(world: World, X: np.ndarray, dX: np.ndarray, clearance: np.ndarray) -> np.ndarray:
+    """``(n,)``: UAVs whose step passes through an obstacle but ends outside it (a step that
+    ends inside is seen at the next step). Only steps longer than the UAV's clearance can reach
+    an obstacle, so only those are tested; usually none is, which one comparison shows."""
+    out = np.zeros(X.shape[0], dtype=bool)
+    if world.n_obstacles == 0 or np.abs(dX).max() * np.sqrt(X.shape[1]) < clearance.min():
+        return out
+    reach = np.einsum("nd,nd->n", dX, dX) >= clearance * clearance
+    long = np.flatnonzero(reach & (clearance > 0))
+    if long.size:
+        end = X[long] + dX[long]
+        hit = world.crossed(X[long], end) & (world.clearance(end) > 0)
+        out[long[hit]] = True
+    return out
+
+
+def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Result:
+    """Run ``scenario`` to its stop in this loop, whatever ``sim.engine`` says (see
+    [`swarmfield.engine.simulate.simulate`][] for the parameters)."""
+    wall0 = time.perf_counter()
+    sim = scenario.sim
+    planner = make_planner(scenario, np.random.default_rng(scenario.seed))
+    lo, hi = scene_box(scenario)
+    X = scenario.start.copy()
+    n, d = X.shape
+    max_steps = round(sim.t_max / sim.dt)
+    frames = max_steps // sim.record_every + 2
+    record = {
+        "t": np.empty(frames),
+        "X": np.empty((frames, n, d)),
+        "u": np.empty((frames, n, d)),
+        "force": np.empty((frames, n, d)),
+        "goals": np.empty((frames, n, d)),
+        "in_zone": np.empty((frames, n), dtype=bool),
+    }
+    kept = 0
+    path = np.zeros(n)
+    min_clearance = np.inf
+    inside_before = np.zeros(n, dtype=bool)
+    crossed = np.zeros(n, dtype=bool)
+    collisions = 0
+    bodies = BodyContacts(scenario.radius)
+    vehicle = Vehicle(scenario)
+    uav_collisions = 0
+    diverged_step = None
+    k = 0
+    # Overflow and invalid values are not warnings on stderr: a non-finite velocity or
+    # position ends the run as ``diverged`` with the step, below.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        while True:
+            t = round(k * sim.dt, 12)
+            step = planner.step(t, X)
+            velocity = vehicle.velocity(step.u)
+            inside = step.clearance <= scenario.radius
+            entered, pair = bodies.update(X)
+            uav_collisions += entered
+            collisions += int(np.count_nonzero(inside & ~inside_before))
+            inside_before = inside
+            min_clearance = min(min_clearance, float(step.clearance.min()))
+            deviation = float(
+                np.sqrt(np.max(np.einsum("nd,nd->n", X - step.goals, X - step.goals)))
+            )
+
+            status = None
+            if (inside.any() or crossed.any()) and sim.collision == "stop":
+                uav = int(np.argmax(inside | crossed))
+                how = "entered" if inside[uav] else "passed through"
+                status, message = describe_stop("obstacle", t, k, uav=uav, how=how)
+            elif pair is not None and sim.collision == "stop":
+                status, message = describe_stop("bodies", t, k, pair=pair)
+            elif deviation < sim.tol:
+                status, message = describe_stop("goal", t, k)
+            elif k >= max_steps:
+                status, message = describe_stop(
+                    "timeout", t, k, t_max=sim.t_max, deviation=deviation
+                )
+            elif not np.isfinite(velocity).all():
+                status, message = describe_stop("velocity", t, k)
+                diverged_step = k
+
+            if status is not None or k % sim.record_every == 0:
+                for key, value in (
+                    ("t", t),
+                    ("X", X),
+                    ("u", velocity),
+                    ("force", step.force),
+                    ("goals", step.goals),
+                    ("in_zone", step.in_zone),
+                ):
+                    record[key][kept] = value
+                kept += 1
+            if status is not None:
+                break
+
+            dX = sim.dt * velocity
+            if sim.max_step is not None:
+                dX = limit_norm(dX, np.full(n, sim.max_step))
+            # Steps are checked against the obstacles where they are when the step ends.
+            ahead = scenario.world.at(round((k + 1) * sim.dt, 12))
+            clearance = (
+                step.clearance
+                if not ahead.n_obstacles or not scenario.world.moving
+                else ahead.clearance(X)
+            )
+            if sim.min_clearance is not None:
+                level = sim.min_clearance + scenario.radius
+                dX = guard_steps(ahead, X, dX, clearance, level)
+            crossed = _tunnelled(ahead, X, dX, clearance)
+            if crossed.any():  # the segment went inside: its clearance was 0 or less
+                collisions += int(np.count_nonzero(crossed))
+                min_clearance = min(min_clearance, 0.0)
+            X = X + dX
+            k += 1
+            if (
+                progress is not None
+                and (PROGRESS_STEPS * k) // max_steps > (PROGRESS_STEPS * (k - 1)) // max_steps
+            ):
+                progress(k * sim.dt)
+            if not (np.isfinite(X).all() and (X >= lo).all() and (X <= hi).all()):
+                t = round(k * sim.dt, 12)
+                status, message = describe_stop("blew_up", t, k)
+                diverged_step = k
+                break
+            path += np.linalg.norm(dX, axis=1)
+
+    return Result(
+        scenario=scenario,
+        **{key: value[:kept].copy() for key, value in record.items()},
+        status=status,
+        message=message,
+        t_end=t,
+        steps=k,
+        path_length=path,
+        min_obstacle_clearance=min_clearance,
+        collisions=collisions,
+        uav_collisions=uav_collisions,
+        diverged_step=diverged_step,
+        events=list(planner.events),
+        wall_time_s=time.perf_counter() - wall0,
+    )

@@ -1,0 +1,136 @@
+"""The consensus controllers of Table 1 and the control law of eq. 19.
+
+A controller is a direction function ``s`` and a shaping function ``phi``:
+
+==========  =============================  ====================================
+name        ``s(z)``                       ``phi(|z|)``
+==========  =============================  ====================================
+sign        ``sign(z)``
+sat         ``5(|z + 0.1| - |z - 0.1|)``   (``= clip(10 z, -1, 1)``)
+smooth      ``z / (|z| + 0.1)``
+linear                                     ``|z|`` (exponential convergence)
+finite-time                                ``2 |z|^0.5``
+fixed-time                                 ``2 |z|^0.5 + 2 |z|^1.5``
+==========  =============================  ====================================
+
+Eq. 19 applies them to each component of the smoothed force ``F'`` (``mode="componentwise"``,
+as printed). ``mode="direction"`` applies them to the norm instead,
+``u = gamma s(||F'||) phi(||F'||) F'/||F'||``, which keeps the direction of ``F'``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from swarmfield.model.sections import ControllerSpec
+
+Array = np.ndarray
+
+
+def _sign(z: Array) -> Array:
+    return np.sign(z)
+
+
+def _sat(z: Array) -> Array:
+    # Table 1's 5 (|z + 0.1| - |z - 0.1|), written as the clip it equals: the printed form
+    # cancels to 0 for |z| > ~1e15 in floating point, which would stop a UAV under a huge force.
+    return np.clip(10.0 * z, -1.0, 1.0)
+
+
+def _smooth(z: Array) -> Array:
+    return z / (np.abs(z) + 0.1)
+
+
+def _linear(a: Array) -> Array:
+    return a
+
+
+def _finite_time(a: Array) -> Array:
+    return 2.0 * np.sqrt(a)
+
+
+def _fixed_time(a: Array) -> Array:
+    r = np.sqrt(a)
+    return 2.0 * r + 2.0 * a * r
+
+
+DIRECTION_FUNCTIONS: dict[str, Callable[[Array], Array]] = {
+    "sign": _sign,
+    "sat": _sat,
+    "smooth": _smooth,
+}
+SHAPING_FUNCTIONS: dict[str, Callable[[Array], Array]] = {
+    "linear": _linear,
+    "finite-time": _finite_time,
+    "fixed-time": _fixed_time,
+}
+MODES = ("componentwise", "direction")
+
+
+@dataclass(frozen=True)
+class Controller:
+    """One of the nine Table 1 controllers, applied by eq. 19.
+
+    Parameters
+    ----------
+    s
+        Direction function name: ``"sign"``, ``"sat"`` or ``"smooth"``.
+    phi
+        Shaping function name: ``"linear"``, ``"finite-time"`` or ``"fixed-time"``.
+    mode
+        ``"componentwise"`` (eq. 19 as printed) or ``"direction"`` (direction-preserving).
+    """
+
+    s: str = "sat"
+    phi: str = "fixed-time"
+    mode: str = "componentwise"
+
+    def __post_init__(self) -> None:
+        for value, table, field in (
+            (self.s, DIRECTION_FUNCTIONS, "s"),
+            (self.phi, SHAPING_FUNCTIONS, "phi"),
+            (self.mode, dict.fromkeys(MODES), "mode"),
+        ):
+            if value not in table:
+                raise ValueError(f"{field}: unknown {value!r}, expected one of {sorted(table)}")
+
+    @classmethod
+    def of(cls, spec: ControllerSpec) -> Controller:
+        """The controller a scenario's ``planner.controller`` section names."""
+        return cls(spec.s, spec.phi, spec.mode)
+
+    @property
+    def label(self) -> str:
+        """Short name such as ``"sat/fixed-time"``."""
+        suffix = "" if self.mode == "componentwise" else f" ({self.mode})"
+        return f"{self.s}/{self.phi}{suffix}"
+
+    def __call__(self, force: Array, gamma: Array) -> Array:
+        """Control input ``u`` (eq. 19).
+
+        Parameters
+        ----------
+        force
+            ``(n, d)`` smoothed resultant force ``F'`` (eq. 17).
+        gamma
+            ``(n,)`` controller gains ``gamma_i``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n, d)`` velocities.
+        """
+        s = DIRECTION_FUNCTIONS[self.s]
+        phi = SHAPING_FUNCTIONS[self.phi]
+        if self.mode == "componentwise":
+            return gamma[:, None] * s(force) * phi(np.abs(force))
+        norm = np.linalg.norm(force, axis=1)
+        scale = np.zeros_like(norm)
+        ok = norm > 0
+        scale[ok] = s(norm[ok]) * phi(norm[ok]) / norm[ok]
+        return (gamma * scale)[:, None] * force

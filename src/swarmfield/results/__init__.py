@@ -1,0 +1,2 @@
+"""What a run gives and how it is measured: `Result` and its run folder (`result`), the
+summary figures (`metrics`) and the shortest paths they compare against (`paths`)."""

@@ -1,0 +1,183 @@
+"""Figures of merit computed from a [`Result`][swarmfield.results.result.Result]; pure functions."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from swarmfield.method.control import Controller
+from swarmfield.method.escape import escape_counts
+from swarmfield.results.paths import shortest_paths
+
+if TYPE_CHECKING:
+    from swarmfield.results.result import Result
+
+#: A follower is back in its slot when within this distance of ``X_1 - D_i``.
+SLOT_TOLERANCE = 0.05
+#: Pairs of UAV distances evaluated at once by [`min_uav_gap`][].
+_PAIR_CHUNK = 2_000_000
+
+
+def min_uav_distance(X: np.ndarray) -> float | None:
+    """Smallest distance between two UAV centres over the recorded frames ``(T, n, d)``;
+    ``None`` for a single UAV."""
+    return min_uav_gap(X, np.zeros(X.shape[1]))
+
+
+def min_uav_gap(X: np.ndarray, radii: np.ndarray) -> float | None:
+    """Smallest gap between two UAV bodies (centre distance minus both radii ``(n,)``) over
+    the recorded frames ``(T, n, d)``; negative when bodies overlapped, ``None`` for one UAV.
+
+    Memory stays bounded: frames are taken in blocks of at most `_PAIR_CHUNK` pairs, and
+    for swarms with more pairs than that each frame is searched with a k-d tree instead of the
+    ``n x n`` distance matrix (every pair within the nearest-neighbour distance plus twice the
+    largest radius: the pair with the smallest gap is always among them).
+    """
+    frames, n, _ = X.shape
+    if n < 2:
+        return None
+    if n * n > _PAIR_CHUNK:
+        from scipy.spatial import cKDTree
+
+        reach = 2.0 * float(radii.max(initial=0.0))
+        best = np.inf
+        for frame in X:
+            tree = cKDTree(frame)
+            nearest = float(tree.query(frame, k=2)[0][:, 1].min())
+            pairs = tree.query_pairs(nearest + reach + 1e-12, output_type="ndarray")
+            i, j = pairs[:, 0], pairs[:, 1]
+            gap = np.linalg.norm(frame[i] - frame[j], axis=1) - radii[i] - radii[j]
+            best = min(best, float(gap.min(initial=np.inf)))
+        return best
+    i, j = np.triu_indices(n, k=1)
+    sums = radii[i] + radii[j]
+    per_chunk = max(1, _PAIR_CHUNK // i.size)
+    best = np.inf
+    for s in range(0, frames, per_chunk):
+        gap = X[s : s + per_chunk, i] - X[s : s + per_chunk, j]
+        d = np.sqrt(np.einsum("tpd,tpd->tp", gap, gap))
+        best = min(best, float((d - sums).min()))
+    return best
+
+
+def reformation_time(result: Result, tolerance: float = SLOT_TOLERANCE) -> float | None:
+    """Time from the last UAV leaving every influence zone until every follower is within
+    ``tolerance`` of its slot ``X_1 - D_i``.
+
+    ``None`` if no UAV ever entered a zone, if one is still in a zone at the end, or if the
+    formation never closes up again.
+    """
+    busy = result.in_zone.any(axis=1)
+    if not busy.any():
+        return None
+    last = int(np.flatnonzero(busy)[-1])
+    if last + 1 >= busy.size:
+        return None
+    after = result.scenario.formation_model.slot_error(result.X[last + 1 :]).max(axis=1)
+    closed = np.flatnonzero(after < tolerance)
+    if closed.size == 0:
+        return None
+    return float(result.t[last + 1 + closed[0]] - result.t[last + 1])
+
+
+def formation_error(
+    X: np.ndarray, goals: np.ndarray, in_zone: np.ndarray
+) -> tuple[float | None, float | None]:
+    """RMS and max of the followers' ``||X_i - X_gi||`` (their distance from their slots
+    ``X_1 - D_i``) over the recorded frames after the last one in which any UAV was inside an
+    obstacle's influence zone (all frames if none ever was).
+
+    ``(None, None)`` for a single UAV or when a UAV is still in a zone at the end. The leader
+    is left out: its ``X_g1`` is the goal, not a place in the formation.
+    """
+    if X.shape[1] < 2:
+        return None, None
+    busy = np.flatnonzero(in_zone.any(axis=1))
+    first = 0 if busy.size == 0 else int(busy[-1]) + 1
+    if first >= X.shape[0]:
+        return None, None
+    error = np.linalg.norm(X[first:, 1:] - goals[first:, 1:], axis=-1)
+    return float(np.sqrt(np.mean(error**2))), float(error.max())
+
+
+def connectivity(X: np.ndarray, edges: np.ndarray, comm_range: float | None) -> float | None:
+    """Fraction of the recorded frames in which every link of the graph is no longer than
+    ``comm_range``; ``None`` without a range or without links."""
+    if comm_range is None or edges.shape[0] == 0:
+        return None
+    length = np.linalg.norm(X[:, edges[:, 0]] - X[:, edges[:, 1]], axis=-1)
+    return float(np.mean((length <= comm_range).all(axis=1)))
+
+
+def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
+    """Each UAV's path length over the shortest obstacle-free path from its start to its final
+    slot ``X_g1 - D_i`` ([`swarmfield.results.paths.shortest_paths`][]) around the obstacles that do
+    not move (a moving obstacle has no fixed detour); 1 is a perfect path.
+
+    Returns the ratios, or ``None`` and the reason: the run did not reach the goal (its paths
+    are not complete), or there is no yardstick (3D, or too many corners for the graph).
+    """
+    sc = result.scenario
+    if not result.reached:
+        return None, "the goal was not reached, so the paths are not complete"
+    if sc.dim != 2:
+        return None, "3D: no shortest-path estimate yet (the 2D visibility graph does not apply)"
+    f = sc.formation_model
+    try:
+        shortest = shortest_paths(sc.static_world, sc.start, f.goal - f.offsets)
+    except ValueError as err:
+        return None, f"no shortest-path estimate: {err}"
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(shortest > 0, result.path_length / shortest, 1.0)
+    return [float(r) for r in ratio], None
+
+
+def final_deviation(result: Result) -> np.ndarray:
+    """``V_i = X_i - X_gi`` at the last recorded frame, ``(n, d)``."""
+    return result.X[-1] - result.goals[-1]
+
+
+def summary(result: Result) -> dict[str, Any]:
+    """The contents of ``summary.json``: plain JSON types only."""
+    sc = result.scenario
+    dev = final_deviation(result)
+    clearance = result.min_obstacle_clearance
+    escapes, failures = escape_counts(result.events)
+    ratios, ratio_note = path_ratios(result)
+    error_rms, error_max = formation_error(result.X, result.goals, result.in_zone)
+    return {
+        "scenario": sc.name,
+        "status": result.status.value,
+        "reached": result.reached,
+        "message": result.message,
+        "t_end": result.t_end,
+        "steps": result.steps,
+        "dt": sc.sim.dt,
+        "planner": sc.planner.name,
+        "controller": Controller.of(sc.planner.controller).label,
+        "n_uavs": sc.n,
+        "dim": sc.dim,
+        "seed": sc.seed,
+        "leader_final_deviation": dev[0].tolist(),
+        "final_deviation": dev.tolist(),
+        "max_final_deviation": float(np.linalg.norm(dev, axis=1).max()),
+        "min_obstacle_clearance": float(clearance) if np.isfinite(clearance) else None,
+        "min_uav_distance": min_uav_distance(result.X),
+        "collisions": result.collisions,
+        "uav_collisions": result.uav_collisions,
+        "min_uav_gap": min_uav_gap(result.X, sc.radius),
+        "path_length": result.path_length.tolist(),
+        "path_ratio": ratios,
+        "path_ratio_note": ratio_note,
+        "reformation_time": reformation_time(result),
+        "formation_error_rms": error_rms,
+        "formation_error_max": error_max,
+        "connectivity": connectivity(result.X, sc.formation_model.edges, sc.formation.comm_range),
+        "escapes": escapes,
+        "escape_failures": failures,
+        "diverged_step": result.diverged_step,
+        "events": result.events,
+        "wall_time_s": result.wall_time_s,
+        "engine": result.engine,
+    }

@@ -1,0 +1,89 @@
+"""Planners side by side on the worlds users fly: an open field, crossing paths, a moving
+obstacle, and the generated U-shaped traps.
+
+Every variant of `VARIANTS` flies every world with the same bodies, speed bounds and
+gains, so the only difference is the planner. The first three worlds are the shipped
+``example-open``, ``example-crossing`` and ``example-moving`` scenarios (physical units, bodies
+of 0.2 m, 4 m/s, 8 m/s^2); the traps are [`swarmfield.studies.traps.trap_world`][] at the paper's
+scale with `TRAP_SETTINGS` added, so ORCA has its speed bound and every UAV a body.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+from swarmfield.io.yamlio import read_yaml
+from swarmfield.studies.reproduce import scenario_path
+from swarmfield.studies.traps import Prepared, run_batches, trap_world, validated
+
+#: The shipped worlds, by name (``scenarios/example-NAME.yaml``); the traps come after them.
+SHIPPED = ("open", "crossing", "moving")
+
+#: The compared variants: a label and the overrides that make it. Without ``+sep`` a field
+#: planner flies without UAV-UAV separation (the paper's model); ``+sep`` keeps the world's own
+#: ``planner.separation``. ORCA avoids the other UAVs by itself.
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "apf": ("planner.name=apf", "planner.separation=null"),
+    "aapf": ("planner.name=aapf", "planner.separation=null"),
+    "dsa-aapf": ("planner.name=dsa-aapf", "planner.separation=null"),
+    "dsa-aapf+sep": ("planner.name=dsa-aapf",),
+    "orca": ("planner.name=orca",),
+}
+
+#: Added to every trap world: bodies, a speed bound above the field planners' median speed
+#: there (about 110 units/s), and the separation of the ``+sep`` variant.
+TRAP_SETTINGS = (
+    "uavs.radius=0.15",
+    "uavs.v_max=200",
+    "planner.separation={radius: 0.4, gain: 2}",
+)
+
+
+def world_data(world: str, index: int, seed: int) -> tuple[str, dict[str, Any]]:
+    """The name and raw scenario of ``world`` (trap world ``index`` of ``seed`` for
+    ``traps``)."""
+    if world == "traps":
+        spec, data = trap_world(seed, index)
+        return f"trap world {spec.index}", data
+    return f"example-{world}", read_yaml(scenario_path(f"example-{world}.yaml"))
+
+
+def _prepare_one(job: tuple[str, int, int, str]) -> Prepared:
+    world, index, seed, variant = job
+    name, data = world_data(world, index, seed)
+    sets = [*TRAP_SETTINGS] if world == "traps" else []
+    head = {"world": world, "index": index, "seed": seed, "variant": variant}
+    return head, validated(data, [*sets, *VARIANTS[variant]], name)
+
+
+def run_compare(
+    traps: int, seed: int = 0, jobs: int | None = None, variants: list[str] | None = None
+) -> Iterator[dict[str, Any]]:
+    """Every variant on the shipped worlds and on ``traps`` trap worlds of ``seed``; yields one
+    row per run (world, index and variant, then [`swarmfield.studies.traps.batch_rows`][]'
+    figures)."""
+    names = list(VARIANTS) if variants is None else variants
+    work = [(w, 0, seed, v) for w in SHIPPED for v in names]
+    work += [("traps", i, seed, v) for i in range(traps) for v in names]
+    yield from run_batches(_prepare_one, work, jobs)
+
+
+def markdown_table(summary: list[dict[str, Any]]) -> str:
+    """Per-world, per-variant figures of [`swarmfield.studies.traps.bench_table`][] as Markdown."""
+
+    def f(v: float | None) -> str:
+        return "-" if v is None else f"{v:.3g}"
+
+    lines = [
+        "| world | variant | reached | obstacle collisions | UAV collisions | t_end median (s) "
+        "| leader path ratio | worst UAV's ratio |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for t in summary:
+        lines.append(
+            f"| {t['world']} | {t['variant']} | {t['reached']}/{t['runs']} | {t['collisions']} "
+            f"| {t['uav_collisions']} | {f(t['t_end_median'])} | {f(t['ratio_median'])} "
+            f"| {f(t['worst_ratio_median'])} |"
+        )
+    return "\n".join(lines) + "\n"

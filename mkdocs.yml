@@ -1,6 +1,8 @@
 site_name: swarmfield
 site_description: Multi-UAV formation flight with obstacle avoidance by artificial potential fields (DSA-AAPF and baselines)
 docs_dir: docs
+extra_css:
+  - css/extra.css
 theme:
   name: readthedocs
   highlightjs: false
@@ -43,3 +45,4 @@ plugins:
             separate_signature: true
             scoped_crossrefs: true
             show_submodules: false
+            show_if_no_docstring: true

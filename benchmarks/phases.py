@@ -1,8 +1,8 @@
 """Where a compiled run's time goes: ``python benchmarks/phases.py [--passes N] [--worlds W]``.
 
-Prints, on one thread, the time a run spends in each phase of the compiled engine: validating
-its scenario, preparing the kernel's arrays (:func:`swarmfield.engine.compiled.loop._prepare`), stepping in
-the kernel and building its :class:`~swarmfield.results.result.Result`:
+Prints, on one thread, the time a run spends in each phase of the compiled engine: validating its
+scenario, preparing the kernel's arrays (`swarmfield.engine.compiled.loop._prepare`), stepping in
+the kernel and building its [`Result`][swarmfield.results.result.Result]:
 
 1. the trap benchmark's worlds (seed 0, ``dsa-aapf``, the first ``--worlds``): the mean per
    run of each phase, the best of ``--passes`` passes over the worlds;

@@ -138,7 +138,7 @@ def first_run() -> dict:
 
 
 def one_by_one(engine):
-    """A stand-in for :func:`swarmfield.engine.simulate.simulate_batch` that runs each scenario alone
+    """A stand-in for [`swarmfield.engine.simulate.simulate_batch`][] that runs each scenario alone
     in ``engine`` (what ``reproduce`` did before batches)."""
 
     def run(scenarios, on_result=None):

@@ -4,7 +4,7 @@ Prints, for n UAVs among 10 circles on ``benchmarks/scale.py``'s worlds (50 step
 set-up included, the compiled engine), the median UAV-steps per second without and with
 ``planner.separation: {radius: 0.5, gain: 1}`` and their ratio, all measured in this run; and
 the numpy engine with separation at the smallest n, for the same ratio. The separation's pairs
-come from a sweep along x (:func:`swarmfield.engine.compiled.fields.near_pairs`), so its cost should
+come from a sweep along x ([`swarmfield.engine.compiled.fields.near_pairs`][]), so its cost should
 grow with the pairs near each other, not with n squared.
 """
 

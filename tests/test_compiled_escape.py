@@ -48,8 +48,9 @@ ESCAPING = ["example-3d-trap", "paper-4.3-bottom-open", "paper-4.3-left-open"]
 )  # fmt: skip
 @pytest.mark.parametrize("keep", [0.0, 0.1, 0.6])
 def test_the_sight_line_kernel_gives_numpys_answers(scenario, keep, rng):
-    """:func:`compiled_shapes.segment_clear` against :meth:`World.segments_clear` on segments
-    around a trap, many of them meeting its walls (the exact test first) or grazing them."""
+    """[`compiled_shapes.segment_clear`][] against
+    [`World.segments_clear`][swarmfield.model.geometry.World.segments_clear] on segments around a
+    trap, many of them meeting its walls (the exact test first) or grazing them."""
     world, d = scenario.world, scenario.dim
     lo, hi = world.bounds()
     start = rng.uniform(lo - 1.0, hi + 1.0, size=(600, d))

@@ -1,5 +1,6 @@
-"""Moving obstacles in the compiled engine: placed as :meth:`World.at` places them, and runs
-among them equal to the numpy specification's."""
+"""Moving obstacles in the compiled engine: placed as
+[`World.at`][swarmfield.model.geometry.World.at] places them, and runs among them equal to the numpy
+specification's."""
 
 from __future__ import annotations
 

@@ -442,7 +442,7 @@ _KEYS = st.sampled_from(["world", "grid", "random", "planners", "seeds", "set", 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_any_damaged_sweep_file_is_one_error_line_or_loads(tmp_path_factory, data):
-    """A sweep file damaged at random: one :class:`SwarmfieldError` line, or a sweep whose
+    """A sweep file damaged at random: one [`SwarmfieldError`][] line, or a sweep whose
     runs expand."""
     spec = {
         "world": {"family": "forest", "worlds": 2, "params": {"uavs": 3}},

@@ -77,13 +77,21 @@ class Scenario(Section):
     """A whole scenario; build one with [`load_scenario`][] or [`scenario_from_dict`][]."""
 
     name: str = "scenario"
+    """[-] the scenario's name, shown in progress bars, summaries and the replay's title."""
     description: str = ""
+    """[-] free text about the scenario; the simulation does not read it."""
     sim: SimSettings = Field(default_factory=SimSettings)
+    """[-] integration and stopping."""
     uavs: UAVs
+    """[-] the UAVs: starts, controller gains, bodies and limits."""
     formation: FormationSpec
+    """[-] the formation: the leader's goal, the offsets `D_i` and the communication links."""
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
+    """[-] the obstacles, each one shape, still or moving; none by default."""
     planner: PlannerSpec = Field(default_factory=PlannerSpec)
+    """[-] the planner and its field, controller and escape parameters."""
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    """[-] seed of the random generator given to the planner (the annealing's draws)."""
 
     @property
     def n(self) -> int:

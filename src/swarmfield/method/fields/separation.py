@@ -2,7 +2,7 @@
 
 The paper's UAVs are points that never meet. ``planner.separation: {radius: R, gain: K}`` adds,
 for every pair whose gap ``s = ||X_i - X_j|| - r_i - r_j`` (``r`` the body radii of
-``uavs.radius``) is below ``R``, the potential of the classical obstacle repulsion (eq. 5) with
+``uavs.radius``) is below ``R``, the potential of the classical obstacle repulsion (eq. 6) with
 the gap in place of the obstacle distance,
 
 ``U_ij = K / 2 (1 / s - 1 / R)^2``, and the force on ``i`` ``-grad_i U_ij =

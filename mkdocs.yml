@@ -13,6 +13,7 @@ nav:
   - Worked examples: examples.md
   - Reproducing the paper: reproduction.md
   - Benchmarks: benchmarks.md
+  - The safety filter: safety.md
   - Architecture: architecture.md
   - The paper's equations: equations.md
   - Escaping traps: escape.md

@@ -6,7 +6,9 @@ over the last metre, and avoids nothing: a template for a real planner, not one.
     python examples/custom_planner.py
 
 It prints each run's status: in the open the formation reaches its goal; in the shipped
-``example-open`` field of circles it flies into one, which the simulator detects and reports.
+``example-open`` field of circles, and in ``example-moving`` with its crossing circles, it
+flies into one, which the simulator detects and reports (the loop measures every body's
+clearance itself, whatever the planner says).
 """
 
 from __future__ import annotations
@@ -40,8 +42,7 @@ class Straight(Planner):
         distance = np.linalg.norm(to_goal, axis=1, keepdims=True)
         speed = self.scenario.limit("v_max")[:, None] * np.minimum(distance, 1.0)
         u = np.divide(to_goal, distance, out=np.zeros_like(X), where=distance > 0) * speed
-        clearance = self.world.clearance(X)
-        return Step(u, u, goals, clearance, clearance < self.params.rho0)
+        return Step(u, u, goals, self.world.clearance(X) < self.params.rho0)
 
 
 def main() -> int:
@@ -49,6 +50,9 @@ def main() -> int:
     runs = {
         "open": load_scenario(path, ["planner.name=straight", "obstacles=[]"]),
         "example-open": load_scenario(path, ["planner.name=straight"]),
+        "example-moving": load_scenario(
+            scenario_path("example-moving.yaml"), ["planner.name=straight"]
+        ),
     }
     for label, scenario in runs.items():
         result = simulate(scenario)

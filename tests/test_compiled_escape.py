@@ -48,7 +48,7 @@ ESCAPING = ["example-3d-trap", "paper-4.3-bottom-open", "paper-4.3-left-open"]
 )  # fmt: skip
 @pytest.mark.parametrize("keep", [0.0, 0.1, 0.6])
 def test_the_sight_line_kernel_gives_numpys_answers(scenario, keep, rng):
-    """[`compiled_shapes.segment_clear`][] against
+    """[`segment_clear`][swarmfield.engine.compiled.shapes.segment_clear] against
     [`World.segments_clear`][swarmfield.model.geometry.World.segments_clear] on segments around a
     trap, many of them meeting its walls (the exact test first) or grazing them."""
     world, d = scenario.world, scenario.dim

@@ -53,3 +53,4 @@ def test_custom_planner_example_registers_a_planner_that_flies_and_collides():
     out = _run("custom_planner.py").splitlines()
     assert out[0].startswith("open: goal_reached") and out[0].endswith("engine numpy")
     assert out[1].startswith("example-open: collision (UAV ")
+    assert out[2].startswith("example-moving: collision (UAV ")

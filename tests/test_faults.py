@@ -305,14 +305,14 @@ def test_a_closed_or_full_standard_output_is_not_a_bug():
 def test_publishing_replaces_wholly_with_or_without_an_atomic_exchange(
     tmp_path, monkeypatch, exchange
 ):
-    from swarmfield.io import folders as outdir
+    from swarmfield.io import folders
 
     if not exchange:
-        monkeypatch.setattr(outdir, "_renameat2", None)
+        monkeypatch.setattr(folders, "_renameat2", None)
     out = tmp_path / "out"
-    with outdir.staged(out, marker={"kind": "test"}) as stage:
+    with folders.staged(out, marker={"kind": "test"}) as stage:
         (stage / "old.txt").write_text("old")
-    with outdir.staged(out, force=True, marker={"kind": "test"}) as stage:
+    with folders.staged(out, force=True, marker={"kind": "test"}) as stage:
         (stage / "new.txt").write_text("new")
     assert sorted(p.name for p in out.iterdir()) == [MARKER, "new.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

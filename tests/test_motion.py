@@ -65,18 +65,25 @@ def test_waypoints_place_the_reference_point_and_queries_follow_it():
 
 
 def test_the_field_sees_the_obstacle_where_it_is_now():
+    """The loop gives the planner the world at the step's time (``planner.world``); a moving
+    circle at t = 3 gives the field of a still circle placed there."""
+    from swarmfield.method.planners import make_planner
+
     moving = scenario_from_dict(CROSSING)
     t = 3.0
     static = copy.deepcopy(CROSSING)
     static["obstacles"] = [{"circle": {"center": [15, 12 - 3 * t], "radius": 1.5}}]
-    from swarmfield.method.planners import make_planner
-
     X = moving.start + np.array([11, -0.5])
-    a = make_planner(moving, np.random.default_rng(0)).step(t, X)
-    b = make_planner(scenario_from_dict(static), np.random.default_rng(0)).step(t, X)
+
+    def step(scenario, at):
+        planner = make_planner(scenario, np.random.default_rng(0))
+        planner.world = scenario.world.at(at)
+        return planner.step(at, X)
+
+    a, b = step(moving, t), step(scenario_from_dict(static), t)
     np.testing.assert_allclose(a.force, b.force, rtol=1e-12)
-    np.testing.assert_allclose(a.clearance, b.clearance, rtol=1e-12)
-    assert np.abs(a.force - make_planner(moving, np.random.default_rng(0)).step(0, X).force).max()
+    np.testing.assert_array_equal(a.in_zone, b.in_zone)
+    assert np.abs(a.force - step(moving, 0.0).force).max()
 
 
 def _clearance_over_run(result) -> np.ndarray:

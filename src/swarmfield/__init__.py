@@ -1,10 +1,13 @@
 """swarmfield: multi-UAV formation flight with obstacle avoidance by artificial potential fields.
 
-The three hops from a scenario file to a result::
+The three hops from a scenario file to a result:
 
-    from swarmfield import load_scenario, simulate
-    result = simulate(load_scenario("scenarios/paper-4.1-group3.yaml"))
-    result.save("runs/demo")
+```python
+from swarmfield import load_scenario, simulate
+
+result = simulate(load_scenario("scenarios/paper-4.1-group3.yaml"))
+result.save("runs/demo")
+```
 """
 
 from swarmfield.engine.simulate import simulate, simulate_batch

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from swarmfield.method.planners import make_planner
+from swarmfield.method.safety import SafetyFilter
 from swarmfield.model.bodies import BodyContacts
 from swarmfield.model.geometry import World
 from swarmfield.model.scenario import Scenario
@@ -130,6 +131,7 @@ def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None 
     wall0 = time.perf_counter()
     sim = scenario.sim
     planner = make_planner(scenario, np.random.default_rng(scenario.seed))
+    safety = None if scenario.planner.safety is None else SafetyFilter(scenario)
     lo, hi = scene_box(scenario)
     X = scenario.start.copy()
     n, d = X.shape
@@ -159,14 +161,19 @@ def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         while True:
             t = round(k * sim.dt, 12)
+            # The planner sees the obstacles where they are now; the loop measures the clearance
+            # itself, so no planner can hide a collision.
+            planner.world = here = scenario.world.at(t)
+            clearance = here.clearance(X)
             step = planner.step(t, X)
-            velocity = vehicle.velocity(step.u)
-            inside = step.clearance <= scenario.radius
+            command = step.u if safety is None else safety.filter(t, X, step.u)
+            velocity = vehicle.velocity(command)
+            inside = clearance <= scenario.radius
             entered, pair = bodies.update(X)
             uav_collisions += entered
             collisions += int(np.count_nonzero(inside & ~inside_before))
             inside_before = inside
-            min_clearance = min(min_clearance, float(step.clearance.min()))
+            min_clearance = min(min_clearance, float(clearance.min()))
             deviation = float(
                 np.sqrt(np.max(np.einsum("nd,nd->n", X - step.goals, X - step.goals)))
             )
@@ -207,11 +214,8 @@ def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None 
                 dX = limit_norm(dX, np.full(n, sim.max_step))
             # Steps are checked against the obstacles where they are when the step ends.
             ahead = scenario.world.at(round((k + 1) * sim.dt, 12))
-            clearance = (
-                step.clearance
-                if not ahead.n_obstacles or not scenario.world.moving
-                else ahead.clearance(X)
-            )
+            if ahead.n_obstacles and scenario.world.moving:
+                clearance = ahead.clearance(X)
             if sim.min_clearance is not None:
                 level = sim.min_clearance + scenario.radius
                 dX = guard_steps(ahead, X, dX, clearance, level)
@@ -245,6 +249,6 @@ def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None 
         collisions=collisions,
         uav_collisions=uav_collisions,
         diverged_step=diverged_step,
-        events=list(planner.events),
+        events=list(planner.events) + ([] if safety is None else safety.events),
         wall_time_s=time.perf_counter() - wall0,
     )

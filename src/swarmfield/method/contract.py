@@ -5,8 +5,9 @@ A planner turns positions into velocities. The contract every planner keeps:
 1. ``Planner(scenario, rng)`` reads its parameters from ``scenario.planner`` (the names it
    uses are listed in its ``uses``) and may draw random numbers only from ``rng``.
 2. [`Planner.step`][] is called once per Euler step, in time order, with the ``(n, d)``
-   positions; it may keep state between calls (force smoothing, escapes) and returns a
-   [`Step`][]. ``self.world`` holds the obstacles where they are at the step's time.
+   positions; it may keep state between calls (force smoothing, escapes) and returns a [`Step`][].
+   ``self.world`` holds the obstacles where they are at the step's time (the loop sets it before
+   each call).
 3. ``Planner.check(scenario)`` refuses, at validation, scenarios the planner cannot fly.
 4. ``events`` lists what happened during the run (dicts with at least ``kind``, ``uav``, ``t``).
 
@@ -41,8 +42,6 @@ class Step:
         velocity).
     goals
         Virtual targets ``X_gi`` (eq. 2).
-    clearance
-        Each UAV's signed distance to the nearest obstacle surface.
     in_zone
         Whether each UAV is inside some obstacle's influence radius ``rho0``.
     """
@@ -50,7 +49,6 @@ class Step:
     u: np.ndarray
     force: np.ndarray
     goals: np.ndarray
-    clearance: np.ndarray
     in_zone: np.ndarray
 
 

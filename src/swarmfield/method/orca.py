@@ -120,7 +120,6 @@ class ORCA(Planner):
 
     def step(self, t: float, X: np.ndarray) -> Step:
         """RVO2's velocities at ``t``; ``force`` in the [`Step`][] is the preferred velocity."""
-        self.world = self.scenario.world.at(t)
         goals = self.formation.targets(X)
         preferred = limit_norm((goals - X) / self.approach_time, self.v_max)
         flown = np.zeros_like(X) if self._previous is None else (X - self._previous) / self.dt
@@ -141,5 +140,4 @@ class ORCA(Planner):
                 sim.set_agent_pref_velocity(agent, tuple(v))
         sim.do_step()
         u = np.array([sim.get_agent_velocity(i).to_tuple() for i in range(X.shape[0])])
-        clearance = self.world.clearance(X)
-        return Step(u, preferred, goals, clearance, clearance < self.params.rho0)
+        return Step(u, preferred, goals, self.world.clearance(X) < self.params.rho0)

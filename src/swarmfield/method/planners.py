@@ -113,7 +113,6 @@ class FieldPlanner(Planner):
         """Velocities at time ``t`` for positions ``X``, with the obstacles where they are at
         ``t``; with ``planner.separation`` the UAV-UAV repulsion joins the resultant before
         smoothing."""
-        self.world = self.scenario.world.at(t)
         field = self.evaluate(X)
         resultant = field.attraction + field.repulsion
         sep = self.params.separation
@@ -125,7 +124,7 @@ class FieldPlanner(Planner):
         u = self.controller(force, self.gamma)
         if self.escape is not None:
             u = self.escape.update(t, X, field, u, others)
-        return Step(u, force, field.goals, field.contacts.clearance, field.in_zone)
+        return Step(u, force, field.goals, field.in_zone)
 
 
 class APF(FieldPlanner):
@@ -135,7 +134,7 @@ class APF(FieldPlanner):
     """
 
     name = "apf"
-    uses = ("k_att0", "k_rep", "rho0", "polygon_field", "controller")
+    uses = ("k_att0", "k_rep", "rho0", "polygon_field", "controller", "separation")
 
     def evaluate(self, X: np.ndarray) -> Field:
         p = self.params
@@ -184,6 +183,7 @@ class AAPF(FieldPlanner):
         "adaptive_gain",
         "polygon_field",
         "controller",
+        "separation",
     )
 
     def __init__(self, scenario: Scenario, rng: np.random.Generator) -> None:

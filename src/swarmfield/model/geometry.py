@@ -452,9 +452,9 @@ class World:
         counts = [s.count for s in self.shapes]
         self.offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
         self.n_obstacles = int(self.offsets[-1])
-        self.kind_order = [
-            k for kind in KIND_ORDER for k, s in enumerate(self.shapes) if isinstance(s, kind)
-        ]
+        known = [k for kind in KIND_ORDER for k, s in enumerate(self.shapes) if isinstance(s, kind)]
+        # a shape of another kind comes after these, in scenario order, so none is left out
+        self.kind_order = known + [k for k in range(len(self.shapes)) if k not in known]
         self._snapshots: dict[float, World] = {}
         self._indexes: dict[int, SphereIndex] = {}
 

@@ -1,37 +1,15 @@
 """Scenario files: a validated description of one formation flight.
 
-A scenario is YAML (read strictly, [`swarmfield.io.yamlio`][]) with these sections; every key not
+A scenario is YAML (read strictly, [`swarmfield.io.yamlio`][]) with the sections of
+[`swarmfield.model.sections`][]: ``name``, ``description``, ``sim``, ``uavs``, ``formation``,
+``obstacles``, ``planner`` and ``seed``; every key with its type, default, unit and meaning is
+in the scenario reference (``docs/scenario.md``, generated from those models). Every key not
 listed is rejected with a "did you mean" hint, and every problem is reported as one line naming
-the field.
-
-``name``, ``description``
-    Free text.
-``sim``
-    ``dt`` (Euler step), ``t_max``, ``tol`` (goal tolerance on ``max_i ||X_i - X_gi||``),
-    ``collision`` (``stop`` or ``record``), ``max_step`` (cap on a UAV's displacement per step),
-    ``min_clearance`` (guard: a step is shortened where its path would come closer than this to
-    an obstacle, see [`swarmfield.engine.loop.guard_steps`][]), ``record_every`` (keep every
-    k-th step in the result).
-``uavs``
-    ``start`` (``n`` points, UAV 1 the leader), ``gamma`` (controller gains), ``radius`` (body
-    radii, default 0: points), ``v_max`` and ``a_max`` (speed and acceleration limits, default
-    none); each one value per UAV or one for all.
-``formation``
-    ``goal`` (the leader's target ``X_g1``), ``offsets`` (``D_i`` of eq. 2, leader first and zero),
-    ``edges`` (undirected communication links, 1-based; the graph must be connected) and
-    ``comm_range`` (optional: the distance over which a link works, for the connectivity metric).
-``obstacles``
-    A list of ``{circle: {center, radius}}`` (``sphere`` is the same shape, for 3D readers),
-    ``{box: {min, max}}`` (axis-aligned rectangle or box) and ``{polygon: {vertices}}`` (2D,
-    simple). Any of them may move: ``motion: {velocity: [vx, vy(, vz)]}`` or
-    ``motion: {waypoints: [[t, x, y(, z)], ...]}`` ([`swarmfield.model.motion`][]).
-``planner``
-    ``name`` (see `swarmfield.method.planners.PLANNERS`) and the field parameters; each planner uses
-    the ones its docstring names, so switching planners keeps the same parameters.
-``seed``
-    Seed of the random generator given to the planner.
-
-All points of a scenario have the same dimension, 2 or 3.
+the field. [`Scenario`][] adds the checks across fields (one dimension for every point, one
+value or one per UAV, a connected graph, simple polygons, starts and slots clear of the
+obstacles, caps on the work of a run) and, through [`swarmfield.model.registry`][], the
+planner's and the engine's own; [`load_scenario`][] and [`scenario_from_dict`][] are the ways
+in.
 """
 
 from __future__ import annotations
@@ -334,6 +312,12 @@ def _check(sc: Scenario) -> None:
         poly = ShapelyPolygon(shape.vertices)
         if not poly.is_valid:
             raise ScenarioError(f"{where}: not a simple polygon ({explain_validity(poly)})")
+    safety = sc.planner.safety
+    if safety is not None and safety.gamma * sc.sim.dt > 1.0:
+        raise ScenarioError(
+            f"planner.safety.gamma: gamma * sim.dt = {safety.gamma * sc.sim.dt:.3g}, over 1 (a "
+            f"step could then cross a barrier); lower gamma to at most {1 / sc.sim.dt:.6g}"
+        )
     _check_work(sc)
     _check_outside_obstacles(sc)
     registry.planner(sc.planner.name).check(sc)

@@ -412,6 +412,29 @@ class OrcaSpec(Section):
     this time, capped by `uavs.v_max`."""
 
 
+class SafetySpec(Section):
+    """``planner.safety``: the safety filter under every planner
+    ([`swarmfield.method.safety`][]): each step, the velocity nearest the planner's that keeps
+    every body `margin` clear of every obstacle and every other body (control barrier
+    functions). ``{}`` turns it on with these defaults. Not in the paper."""
+
+    gamma: Positive = 5.0
+    """[1/s] barrier rate `gamma`: a body may close its gap `h` at most at `gamma h`, so it slows
+    down from a gap of its speed over `gamma`; `gamma * sim.dt` must be at most 1."""
+    margin: NonNegative = 0.05
+    """[m] the gap kept between body surfaces, and between a body and an obstacle."""
+    brake: Annotated[float, Field(gt=0, le=1)] = 0.5
+    """[-] with `uavs.a_max`, the fraction of it the braking margin plans with: a body
+    approaches no faster than it can stop within the gap at `brake * a_max`."""
+    reach: Positive | None = None
+    """[m] the barriers a UAV takes into account lie within this distance; ``null``: the gap a
+    UAV closes at its speed bound (`uavs.v_max`, else twice its commanded speed) plus the
+    fastest obstacle's speed, over `1 / gamma` or, with `uavs.a_max`, over its braking
+    distance, plus the margin and two body radii."""
+    max_barriers: Annotated[int, Field(ge=1, le=64)] = 12
+    """[-] most barriers (the nearest) one UAV's programme holds."""
+
+
 class PlannerSpec(Section):
     """The ``planner`` section; defaults are the paper's section 4.2 values where it gives them."""
 
@@ -458,6 +481,9 @@ class PlannerSpec(Section):
     ``null``: none. Not in the paper."""
     orca: OrcaSpec = Field(default_factory=OrcaSpec)
     """[-] settings of the ``orca`` peer. Not in the paper."""
+    safety: SafetySpec | None = None
+    """[-] the safety filter under the planner's velocities; ``null``: off, ``{}``: on with its
+    defaults. Not in the paper."""
 
     @model_validator(mode="after")
     def _known_planner(self) -> PlannerSpec:

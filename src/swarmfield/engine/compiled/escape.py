@@ -142,8 +142,8 @@ def _angle(u, v):
 
 @inline
 def _push(es, X, stalled, limit):
-    """[`StallDetector.push`][] of ``X``; ``stalled`` gets whether each UAV's net movement
-    over the full window is below ``limit``."""
+    """[`StallDetector.push`][swarmfield.method.escape.StallDetector.push] of ``X``; ``stalled``
+    gets whether each UAV's net movement over the full window is below ``limit``."""
     history, counts = es[HISTORY], es[COUNTS]
     older, newer, filled = es[VECTORS][OLDER], es[VECTORS][NEWER], es[FLAGS][:, FILLED]
     size = history.shape[0]
@@ -173,7 +173,7 @@ def _push(es, X, stalled, limit):
 
 @lean
 def _forget(es, i):
-    """[`StallDetector.forget`][] for UAV ``i``."""
+    """[`StallDetector.forget`][swarmfield.method.escape.StallDetector.forget] for UAV ``i``."""
     es[HISTORY][:, i] = 0.0
     es[VECTORS][OLDER, i] = 0.0
     es[VECTORS][NEWER, i] = 0.0

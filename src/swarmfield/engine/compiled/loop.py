@@ -1,4 +1,4 @@
-"""The compiled engine: the loop of [`swarmfield.simulate`][], the fields of
+"""The compiled engine: the loop of [`swarmfield.engine.loop`][], the fields of
 [`swarmfield.method.fields`][] and the escape of [`swarmfield.method.escape`][] as one
 numba-compiled whole run.
 
@@ -73,6 +73,7 @@ from swarmfield.engine.loop import (
     scene_box,
 )
 from swarmfield.errors import ScenarioError, missing_extra
+from swarmfield.model.geometry import KIND_ORDER
 from swarmfield.results.result import Result
 
 if TYPE_CHECKING:
@@ -103,6 +104,11 @@ def unsupported(scenario: Scenario) -> str | None:
     """Why the compiled engine cannot run ``scenario``, or ``None`` when it can."""
     if numba is None:
         return "numba is not installed"
+    if scenario.planner.safety is not None:
+        return "planner.safety is not compiled yet"
+    other = {type(s).__name__ for s in scenario.world.shapes} - {k.__name__ for k in KIND_ORDER}
+    if other:
+        return f"obstacles of kind {', '.join(sorted(other))} are not compiled"
     name = scenario.planner.name
     if name not in PLANNER_CODES:
         return f"planner {name} is not compiled (only {', '.join(PLANNER_CODES)})"
@@ -140,7 +146,8 @@ def check(scenario: Scenario) -> None:
 
 @inline
 def _floor(clear, level):
-    """The guard's floor for a UAV at clearance ``clear`` ([`simulate.guard_steps`][])."""
+    """The guard's floor for a UAV at clearance ``clear``
+    ([`guard_steps`][swarmfield.engine.loop.guard_steps])."""
     return min(level, max(clear, 0.0)) - GUARD_SLACK
 
 

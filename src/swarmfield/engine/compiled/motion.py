@@ -126,7 +126,8 @@ def _interp(t, times, points, first, end, a):
 
 @inline
 def _shift(mo, j, a, t):
-    """Obstacle ``j``'s displacement along axis ``a`` at ``t`` ([`Motion.displacement`][])."""
+    """Obstacle ``j``'s displacement along axis ``a`` at ``t``
+    ([`Motion.displacement`][swarmfield.model.motion.Motion.displacement])."""
     ptr = mo[TRACK_PTR]
     if ptr[j + 1] == ptr[j]:
         return mo[VELOCITY][j, a] * t

@@ -163,14 +163,8 @@ def test_bench_rows_from_batches_are_the_runs_alone():
     """``run_bench`` sends its runs in tasks of ``BATCH_RUNS`` through ``simulate_batch`` on
     two worker processes; every row is the row of the same run alone, in order, a refused
     world (index 5 with bodies of 0.15) included and a task left part-full."""
-    from swarmfield.studies.traps import (
-        BATCH_RUNS,
-        result_row,
-        run_bench,
-        spec_name,
-        trap_world,
-        validated,
-    )
+    from swarmfield.studies.rows import BATCH_RUNS, result_row, validated
+    from swarmfield.studies.traps import run_bench, spec_name, trap_world
 
     sets = ["uavs.radius=0.15", "sim.t_max=0.05"]
     rows = list(run_bench(["sa-apf", "dsa-aapf"], 7, 0, jobs=2, sets=sets))
@@ -189,7 +183,8 @@ def test_bench_rows_from_batches_are_the_runs_alone():
 def test_a_world_the_overrides_refuse_is_a_row_not_the_end_of_a_batch(tmp_path):
     import pyarrow.parquet as pq
 
-    from swarmfield.studies.traps import RunsWriter, bench_table, run_bench
+    from swarmfield.studies.rows import RunsWriter, bench_table
+    from swarmfield.studies.traps import run_bench
 
     sets = ["uavs.radius=0.15", "sim.t_max=0.01"]
     rows = list(run_bench(["dsa-aapf"], 6, 0, jobs=1, sets=sets))

@@ -10,7 +10,8 @@ from swarmfield.engine.simulate import simulate
 from swarmfield.method.escape import StallDetector, angle_between, rotation_basis, rotation_sense
 from swarmfield.model.scenario import apply_overrides, load_scenario, scenario_from_dict
 from swarmfield.studies.reproduce import scenario_path
-from swarmfield.studies.traps import bench_table, run_bench, trap_world
+from swarmfield.studies.rows import bench_table
+from swarmfield.studies.traps import run_bench, trap_world
 
 #: Field gains of the metre-and-second worlds below (those of ``examples/custom_scenario.py``).
 METRE_FIELD = {"k_att0": 2, "k_rep": 20, "rho0": 3, "h": 2, "tau": 4}

@@ -22,7 +22,8 @@ from swarmfield.io.yamlio import dump_yaml
 from swarmfield.model.scenario import apply_overrides, scenario_from_dict
 from swarmfield.studies import sweep as sw
 from swarmfield.studies.reproduce import run_experiment
-from swarmfield.studies.traps import result_row, trap_world, validated
+from swarmfield.studies.rows import result_row, validated
+from swarmfield.studies.traps import trap_world
 from swarmfield.studies.worlds import generate
 
 runner = CliRunner()

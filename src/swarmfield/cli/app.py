@@ -221,7 +221,7 @@ def names_option(option: str, value: str, known: Collection[str]) -> list[str]:
 
 
 def runs_table(title: str, summary: list[dict[str, Any]], by: tuple[str, ...]) -> Table:
-    """The per-group figures of [`swarmfield.studies.traps.bench_table`][] as a rich table."""
+    """The per-group figures of [`swarmfield.studies.rows.bench_table`][] as a rich table."""
     table = Table(title=title)
     for col in (
         *by,

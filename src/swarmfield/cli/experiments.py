@@ -166,7 +166,8 @@ def bench_traps(
 
     Ctrl-C stops the batch within a second and keeps every finished run (in --out).
     """
-    from swarmfield.studies.traps import bench_table, check_overrides, run_bench
+    from swarmfield.studies.rows import bench_table
+    from swarmfield.studies.traps import check_overrides, run_bench
 
     names = names_option("--planners", planners, PLANNERS)
     sets = list(overrides or [])
@@ -217,7 +218,7 @@ def _collect(
     (a staged folder: complete or absent); Ctrl-C stops it and keeps the finished rows.
     ``extra(folder, rows)`` adds files to a finished batch's folder before it is published.
     Returns the rows and whether the batch was interrupted."""
-    from swarmfield.studies.traps import RunsWriter
+    from swarmfield.studies.rows import RunsWriter
 
     rows: list[dict[str, Any]] = []
     interrupted = False
@@ -286,7 +287,7 @@ def compare(
     Ctrl-C stops the batch within a second and keeps every finished run (in --out).
     """
     from swarmfield.studies.compare import SHIPPED, VARIANTS, markdown_table, run_compare
-    from swarmfield.studies.traps import bench_table
+    from swarmfield.studies.rows import bench_table
 
     names = names_option(
         "--variants", ",".join(VARIANTS) if variants is None else variants, VARIANTS

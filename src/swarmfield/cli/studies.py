@@ -111,8 +111,8 @@ def sweep(
 
 
 def _sweep_summary(out: Path, by: tuple[str, ...], title: str) -> None:
+    from swarmfield.studies.rows import bench_table
     from swarmfield.studies.sweep import read_runs
-    from swarmfield.studies.traps import bench_table
 
     rows = read_runs(out).to_pylist()
     missing = [c for c in by if rows and c not in rows[0]]

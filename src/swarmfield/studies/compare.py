@@ -15,7 +15,8 @@ from typing import Any
 
 from swarmfield.io.yamlio import read_yaml
 from swarmfield.studies.reproduce import scenario_path
-from swarmfield.studies.traps import Prepared, run_batches, trap_world, validated
+from swarmfield.studies.rows import Prepared, run_batches, validated
+from swarmfield.studies.traps import trap_world
 
 #: The shipped worlds, by name (``scenarios/example-NAME.yaml``); the traps come after them.
 SHIPPED = ("open", "crossing", "moving")
@@ -61,7 +62,7 @@ def run_compare(
     traps: int, seed: int = 0, jobs: int | None = None, variants: list[str] | None = None
 ) -> Iterator[dict[str, Any]]:
     """Every variant on the shipped worlds and on ``traps`` trap worlds of ``seed``; yields one
-    row per run (world, index and variant, then [`swarmfield.studies.traps.batch_rows`][]'
+    row per run (world, index and variant, then [`swarmfield.studies.rows.batch_rows`][]'
     figures)."""
     names = list(VARIANTS) if variants is None else variants
     work = [(w, 0, seed, v) for w in SHIPPED for v in names]
@@ -70,7 +71,7 @@ def run_compare(
 
 
 def markdown_table(summary: list[dict[str, Any]]) -> str:
-    """Per-world, per-variant figures of [`swarmfield.studies.traps.bench_table`][] as Markdown."""
+    """Per-world, per-variant figures of [`swarmfield.studies.rows.bench_table`][] as Markdown."""
 
     def f(v: float | None) -> str:
         return "-" if v is None else f"{v:.3g}"

@@ -43,7 +43,7 @@ from swarmfield.io.folders import MARKER, check_target, staged, write_file
 from swarmfield.io.yamlio import dump_yaml, read_yaml
 from swarmfield.model.scenario import parse_assignments, set_values
 from swarmfield.model.sections import Section, validation_message
-from swarmfield.studies.traps import FIGURE_TYPES, arrow_type, batch_rows, validated
+from swarmfield.studies.rows import FIGURE_TYPES, arrow_type, batch_rows, validated
 from swarmfield.studies.worlds import FAMILIES, family_params, generate
 
 #: The table of a sweep folder: a folder of Parquet parts, read whole by
@@ -349,10 +349,10 @@ def _prepared(sweep: Sweep, run: dict[str, Any]) -> tuple[dict[str, Any], Any]:
 
 def run_batch(sweep: Sweep, runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The rows of a batch of runs, in order (the unit of work shipped to a worker): each
-    run's identity and parameters, then every figure of [`swarmfield.studies.traps.result_row`][]
+    run's identity and parameters, then every figure of [`swarmfield.studies.rows.result_row`][]
     (``refused`` with the reason where the parameters make the scenario invalid; without
     ``planners`` the planner is the scenario's own), by
-    [`swarmfield.studies.traps.batch_rows`][]."""
+    [`swarmfield.studies.rows.batch_rows`][]."""
     return batch_rows([_prepared(sweep, run) for run in runs])
 
 
@@ -603,7 +603,7 @@ def _batch_job(job: tuple[Sweep, list[dict[str, Any]]]) -> list[dict[str, Any]]:
 def _local_results(
     sweep: Sweep, work: list[list[dict[str, Any]]], jobs: int | None
 ) -> Iterator[list[dict[str, Any]]]:
-    from swarmfield.studies.traps import run_pool
+    from swarmfield.studies.rows import run_pool
 
     yield from run_pool(_batch_job, [(sweep, b) for b in work], jobs, ordered=False)
 

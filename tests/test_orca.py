@@ -51,6 +51,11 @@ def test_refusals_are_one_line_naming_the_field():
     data["obstacles"] = [{"box": {"min": [10, 4], "max": [12, 6]}, "motion": {"velocity": [0, -1]}}]
     with pytest.raises(ScenarioError, match=r"obstacles\[0\]\.motion: planner orca moves circles"):
         scenario_from_dict(data)
+    data = copy.deepcopy(MOVING)
+    data["planner"]["name"] = "orca"
+    data["uavs"]["radius"] = 0
+    with pytest.raises(ScenarioError, match=r"uavs\.radius: planner orca needs bodies"):
+        scenario_from_dict(data)
     three = read_yaml(SCENARIOS / "example-3d.yaml")
     three["planner"]["name"] = "orca"
     three["uavs"]["v_max"] = 5

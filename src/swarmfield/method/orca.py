@@ -71,6 +71,11 @@ class ORCA(Planner):
             )
         if scenario.uavs.v_max is None:
             raise ScenarioError("uavs.v_max: planner orca needs a speed bound; set uavs.v_max")
+        if not (scenario.radius > 0).all():
+            raise ScenarioError(
+                "uavs.radius: planner orca needs bodies (radius above 0): RVO2 lets a point "
+                "graze its obstacles, and a step can take it inside"
+            )
         for k, spec in enumerate(scenario.obstacles):
             if spec.motion is not None and not isinstance(spec.shape, CircleSpec):
                 raise ScenarioError(

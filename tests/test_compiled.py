@@ -30,6 +30,9 @@ from scale import world
 SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
 
 
+#: ``orca`` on the 4.1 world, with the speed bound and the bodies it needs.
+ORCA = ["planner.name=orca", "uavs.v_max=5", "uavs.radius=0.1"]
+
 def assert_same_run(scenario):
     """The compiled run equals the numpy run: stop, counts, and every recorded array; returns
     both."""
@@ -160,7 +163,7 @@ def test_auto_picks_the_compiled_engine_only_where_it_can():
         simulate(load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.engine=numpy"])).engine
         == "numpy"
     )
-    orca = load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["planner.name=orca", "uavs.v_max=5"])
+    orca = load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ORCA)
     assert "orca is not compiled" in compiled.unsupported(orca) and not compiled.chosen(orca)
     moving = load_scenario(SCENARIOS / "example-moving.yaml", ["sim.t_max=0.01"])
     assert simulate(moving).engine == "compiled"
@@ -171,7 +174,8 @@ def test_auto_picks_the_compiled_engine_only_where_it_can():
 @pytest.mark.parametrize(
     ("name", "sets", "reason"),
     [
-        ("paper-4.1-group1.yaml", ["planner.name=orca", "uavs.v_max=5"], "orca is not compiled"),
+        ("paper-4.1-group1.yaml", ORCA, "orca is not compiled"),
+        ("example-open.yaml", ["planner.safety={}"], "planner.safety is not compiled yet"),
     ],
 )
 def test_compiled_engine_refuses_what_it_does_not_cover(name, sets, reason):
@@ -344,7 +348,7 @@ def test_simulate_batch_mixes_engines_in_input_order():
 
 
 def test_a_batch_refuses_what_the_engine_does_not_compile():
-    sc = load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["planner.name=orca", "uavs.v_max=5"])
+    sc = load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ORCA)
     with pytest.raises(ScenarioError, match="planner orca is not compiled"):
         compiled.simulate_batch([sc])
 

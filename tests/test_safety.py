@@ -12,6 +12,7 @@ import pytest
 from swarmfield import scenario_from_dict, simulate
 from swarmfield.errors import ScenarioError
 from swarmfield.method.safety import SafetyFilter, project
+from swarmfield.model.vehicle import limit_norm
 
 clarabel = pytest.importorskip("clarabel", reason="the test extra has clarabel")
 sparse = pytest.importorskip("scipy.sparse")
@@ -226,3 +227,40 @@ def test_squeezed_between_two_closing_circles_the_uav_brakes_and_the_event_is_re
 def test_gamma_times_dt_over_one_is_refused():
     with pytest.raises(ScenarioError, match=r"planner.safety.gamma: gamma \* sim.dt = 2"):
         _scenario([[0.0, 0.0]], safety={"gamma": 200})
+
+
+def test_with_a_max_the_filter_chooses_a_velocity_the_vehicle_can_fly_and_spends_it_braking():
+    """A UAV drifting at 1.1 m/s toward a wall 0.3 m beyond its margin, asked to turn north at
+    4 m/s: each step's command is within a_max dt of the velocity flown (so the vehicle flies
+    it), and the body never closes the margin. Following the command as the vehicle does, the
+    turn alone would carry it in."""
+    sc = scenario_from_dict(
+        {
+            "sim": {"dt": 0.01, "engine": "numpy"},
+            "uavs": {"start": [[0.45, 0.0]], "radius": 0.2, "v_max": 4.0, "a_max": 8.0},
+            "formation": {"goal": [0.0, 20.0]},
+            "obstacles": [{"box": {"min": [1.0, -50.0], "max": [2.0, 50.0]}}],
+            "planner": {"name": "apf", "safety": {"margin": 0.05}},
+        }
+    )
+    f = SafetyFilter(sc)
+    X, V = sc.start.copy(), np.array([[1.1, -1.5]])
+    gaps = []
+    f.V = V.copy()  # drifting already
+    for k in range(60):
+        u = f.filter(k * 0.01, X, np.array([[0.0, 4.0]]))
+        assert np.linalg.norm(u - V) <= 8.0 * 0.01 + 1e-12
+        V = u
+        X = X + 0.01 * V
+        gaps.append(1.0 - X[0, 0] - 0.2)
+    assert min(gaps) >= 0.05 - 1e-9 and not f.events
+    assert V[0, 1] > 0  # and it turned north meanwhile
+    # the vehicle left to follow the command: the same budget, split between the turn and the
+    # braking, lets the body cross the margin
+    X, V = sc.start.copy(), np.array([[1.1, -1.5]])
+    for _ in range(60):
+        V = V + limit_norm(np.array([[0.0, 4.0]]) - V, np.array([0.08]))
+        X = X + 0.01 * V
+        if 1.0 - X[0, 0] - 0.2 < 0.05:
+            break
+    assert 1.0 - X[0, 0] - 0.2 < 0.05

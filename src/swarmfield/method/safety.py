@@ -16,14 +16,19 @@ The barriers, with body radii ``r``, ``margin`` the safety distance and ``gamma`
   with outward normal ``n``, moving at ``v_o`` over the step: ``h = rho - r_i - margin`` and
   ``dh/dt = n . (u_i - v_o) >= -beta(h)``, the half-space of its nearest point;
 * two UAVs: ``h_ij = |x_i - x_j|^2 - D_ij^2`` with ``D_ij = r_i + r_j + margin``, the pair
-  constraint ``-2 (x_i - x_j) . (u_i - u_j) <= beta_ij``, each UAV taking half of it, so the two
-  halves together keep the pair's.
+  constraint ``-2 (x_i - x_j) . (u_i - u_j) <= beta_ij``. Each UAV takes half of what the
+  pair may still close beyond what it closes at the present velocities ``V``:
+  ``-2 (x_i - x_j) . (u_i - V_i) <= (beta_ij - c_ij) / 2`` with
+  ``c_ij = -2 (x_i - x_j) . (V_i - V_j)``, and the mirror for ``j``; the two halves add up to
+  the pair's constraint, and two UAVs flying together are not slowed by it.
 
-``beta`` is ``gamma h``. With ``uavs.a_max`` the velocity cannot change at once, so the rate is
-also capped by a braking margin: the approach speed from which the body can still stop within
-the gap decelerating at ``brake * a_max`` (``sqrt(2 brake a_max h)`` for an obstacle, the same on
-the pair's distance with both UAVs braking); the vehicle then sheds speed faster than the cap
-falls. With ``gamma dt <= 1`` (validation checks it) an Euler step keeps a non-negative barrier
+``beta`` is ``gamma h``. With ``uavs.a_max`` the velocity cannot change at once: the
+programme's variable is then the velocity flown next, within ``a_max dt`` of the present one
+(the speed bound applied after, as the vehicle applies it), and the rate is also capped by a
+braking margin, the approach speed from which the body can still stop within the gap
+decelerating at ``brake * a_max`` (``sqrt(2 brake a_max h)`` for an obstacle, the same on the
+pair's distance with both UAVs braking), so the barriers never ask for more than the vehicle
+can give. With ``gamma dt <= 1`` (validation checks it) an Euler step keeps a non-negative barrier
 non-negative: exactly for a half-space, and for a pair because the distance is convex.
 
 Each UAV keeps at most ``max_barriers`` barriers, the nearest (smallest ``h``), within ``reach``.
@@ -43,6 +48,7 @@ import numpy as np
 
 from swarmfield.model.bodies import pairs_within
 from swarmfield.model.geometry import Polygon, World
+from swarmfield.model.vehicle import limit_norm
 
 if TYPE_CHECKING:
     from swarmfield.model.scenario import Scenario
@@ -140,6 +146,8 @@ class SafetyFilter:
         self.world = World(shapes, world.dim, world.motion)
         self.reach = spec.reach
         self.infeasible = np.zeros(scenario.n, dtype=bool)
+        #: The velocities the filter returned last (the vehicle flies them), ``(n, d)``.
+        self.V = np.zeros((scenario.n, scenario.dim))
         self.events: list[dict[str, Any]] = []
 
     def _rate(self, h: np.ndarray, a: np.ndarray | None) -> np.ndarray:
@@ -151,20 +159,24 @@ class SafetyFilter:
         return rate
 
     def _reach(self, u0: np.ndarray, obstacle_speed: float) -> float:
-        """How far a barrier can be and still bind: the gap a UAV closes at its speed bound
-        (`uavs.v_max`, else twice its commanded speed) plus an obstacle's speed, over
-        ``1 / gamma`` or, with ``a_max``, over its braking distance at ``brake * a_max``, plus the
-        margin and two body radii; ``planner.safety.reach`` overrides it."""
+        """How far a barrier can be and still bind: the gap a body closes on an obstacle (at
+        its speed bound, `uavs.v_max`, else twice its commanded speed, plus the obstacle's
+        speed) or on another body (twice that bound), over ``1 / gamma`` or, with ``a_max``,
+        over its braking distance at ``brake * a_max`` (both bodies braking for a pair), plus
+        the margin and two body radii; ``planner.safety.reach`` overrides it."""
         if self.reach is not None:
             return self.reach
-        speed = obstacle_speed + (
+        own = (
             float(self.v_max.max())
             if self.v_max is not None
             else 2.0 * float(np.linalg.norm(u0, axis=1).max(initial=0.0))
         )
-        gap = speed / self.gamma
-        if self.a_max is not None:
-            gap = max(gap, speed * speed / (2.0 * self.brake * float(self.a_max.min())))
+        gap = 0.0
+        for speed, brakes in ((own + obstacle_speed, 1.0), (2.0 * own, 2.0)):
+            gap = max(gap, speed / self.gamma)
+            if self.a_max is not None:
+                decel = brakes * self.brake * float(self.a_max.min())
+                gap = max(gap, speed * speed / (2.0 * decel))
         return gap + self.margin + 2.0 * float(self.radius.max())
 
     def _obstacle_velocity(self, t: float) -> np.ndarray:
@@ -177,8 +189,9 @@ class SafetyFilter:
         return (after - motion.displacement(t)) / self.dt
 
     def barriers(self, t: float, X: np.ndarray, u0: np.ndarray) -> list[tuple[np.ndarray, ...]]:
-        """Each UAV's constraints ``(A, b, h)`` at time ``t``: ``A u <= b`` with the barriers'
-        values ``h`` (in their own units), the nearest ``max_barriers`` kept."""
+        """Each UAV's constraints ``(A, b, gap)`` at time ``t``: ``A u <= b``, with each
+        barrier's gap beyond its margin in metres (a pair's surfaces' distance less the margin),
+        the nearest ``max_barriers`` kept."""
         n, d = X.shape
         v_obs = self._obstacle_velocity(t)
         speed = float(np.linalg.norm(v_obs, axis=1).max(initial=0.0))
@@ -204,9 +217,17 @@ class SafetyFilter:
                 both = self.a_max[i] + self.a_max[j]
                 stop = np.sqrt(2 * self.brake * both * np.maximum(rho - D, 0))
                 rate = np.minimum(rate, 2 * rho * stop)
+            # Each UAV takes half of what the pair may still close beyond what it closes now,
+            # the other keeping its present velocity as the reference: the halves add up to the
+            # pair constraint, and a pair flying together (closing nothing) is not slowed.
+            closing = -2.0 * np.einsum("pd,pd->p", gap, self.V[i] - self.V[j])
+            half = (rate - closing) / 2.0
+            own_i = -2.0 * np.einsum("pd,pd->p", gap, self.V[i])
+            own_j = 2.0 * np.einsum("pd,pd->p", gap, self.V[j])
+            surface = rho - D  # kept nearest first, in metres like an obstacle's h
             for k in range(i.shape[0]):
-                rows[i[k]].append((float(h[k]), -2.0 * gap[k], float(rate[k]) / 2.0))
-                rows[j[k]].append((float(h[k]), 2.0 * gap[k], float(rate[k]) / 2.0))
+                rows[i[k]].append((float(surface[k]), -2.0 * gap[k], float(own_i[k] + half[k])))
+                rows[j[k]].append((float(surface[k]), 2.0 * gap[k], float(own_j[k] + half[k])))
         out = []
         for r in rows:
             r.sort(key=lambda item: item[0])
@@ -216,14 +237,33 @@ class SafetyFilter:
         return out
 
     def filter(self, t: float, X: np.ndarray, u0: np.ndarray) -> np.ndarray:
-        """The safe velocities ``(n, d)`` nearest the planner's ``u0`` at positions ``X`` and
-        time ``t``; a UAV without one brakes (0), and each start of such a stretch is an
-        event ``safety_infeasible``."""
-        u = u0.copy()
+        """The safe velocity commands ``(n, d)`` nearest the planner's ``u0`` at positions
+        ``X`` and time ``t``; a UAV without one brakes (command 0), and each start of such a
+        stretch is an event ``safety_infeasible``.
+
+        With ``uavs.a_max`` the programme chooses the velocity flown next, within
+        ``a_max dt`` of the present one `V` (what the vehicle can reach in one step), nearest
+        the one the vehicle would fly for ``u0``, so the acceleration budget goes where the
+        barriers need it (a command the vehicle could not follow in one step might spend it on
+        a turn while the body drifts into an obstacle). The returned command is that
+        velocity, which the vehicle then flies.
+        """
+        V = self.V
+        u = u0.copy() if self.v_max is None else limit_norm(u0, self.v_max)
+        nominal = u if self.a_max is None else V + limit_norm(u - V, self.a_max * self.dt)
         for i, (A, b, _) in enumerate(self.barriers(t, X, u0)):
-            cap = np.inf if self.v_max is None else float(self.v_max[i])
-            u[i], ok = project(u0[i], A, b, cap)
+            if self.a_max is None:
+                cap = np.inf if self.v_max is None else float(self.v_max[i])
+                u[i], ok = project(nominal[i], A, b, cap)
+            else:  # in the step's change of velocity w = V' - V, |w| <= a_max dt
+                w, ok = project(nominal[i] - V[i], A, b - A @ V[i], float(self.a_max[i]) * self.dt)
+                u[i] = V[i] + w if ok else 0.0
             if not ok and not self.infeasible[i]:
                 self.events.append({"kind": "safety_infeasible", "uav": i + 1, "t": t})
             self.infeasible[i] = not ok
+        if self.v_max is not None:
+            u = limit_norm(u, self.v_max)
+        if self.a_max is not None:  # braking: what the vehicle flies for a command of 0
+            u = V + limit_norm(u - V, self.a_max * self.dt)
+        self.V = u
         return u

@@ -428,9 +428,9 @@ class SafetySpec(Section):
     approaches no faster than it can stop within the gap at `brake * a_max`."""
     reach: Positive | None = None
     """[m] the barriers a UAV takes into account lie within this distance; ``null``: the gap a
-    UAV closes at its speed bound (`uavs.v_max`, else twice its commanded speed) plus the
-    fastest obstacle's speed, over `1 / gamma` or, with `uavs.a_max`, over its braking
-    distance, plus the margin and two body radii."""
+    body closes on an obstacle (at its speed bound, `uavs.v_max`, else twice its commanded
+    speed, plus the fastest obstacle's) or on another body (twice the bound), over `1 / gamma`
+    or, with `uavs.a_max`, over its braking distance, plus the margin and two body radii."""
     max_barriers: Annotated[int, Field(ge=1, le=64)] = 12
     """[-] most barriers (the nearest) one UAV's programme holds."""
 

@@ -33,6 +33,7 @@ SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
 #: ``orca`` on the 4.1 world, with the speed bound and the bodies it needs.
 ORCA = ["planner.name=orca", "uavs.v_max=5", "uavs.radius=0.1"]
 
+
 def assert_same_run(scenario):
     """The compiled run equals the numpy run: stop, counts, and every recorded array; returns
     both."""

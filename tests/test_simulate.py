@@ -223,3 +223,26 @@ def test_the_clearance_guard_stops_in_front_of_the_thin_wall():
     r = simulate(_thin_wall(min_clearance=0.05))
     assert r.collisions == 0 and r.min_obstacle_clearance > 0.04
     assert r.X[-1, 0, 0] < 5.0
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_the_recorded_velocity_is_the_one_flown_when_the_guard_shortens_a_step(engine):
+    """A UAV with no repulsion driven at a wall, held off it only by the step guard: the
+    frames record the guard's stop, not the 4 m/s still commanded."""
+    if engine == "compiled":
+        pytest.importorskip("numba")
+    sc = scenario_from_dict(
+        {
+            "sim": {"dt": 0.01, "t_max": 4, "tol": 0.05, "min_clearance": 0.1, "engine": engine},
+            "uavs": {"start": [[0.0, 0.0]], "radius": 0.2, "v_max": 4.0},
+            "formation": {"goal": [10.0, 0.0]},
+            "obstacles": [{"box": {"min": [5.0, -5.0], "max": [6.0, 5.0]}}],
+            "planner": {"name": "apf", "k_att0": 5, "k_rep": 0,
+                        "controller": {"s": "sat", "phi": "linear"}},
+        }
+    )  # fmt: skip
+    r = simulate(sc)
+    assert r.engine == engine and r.collisions == 0
+    flown = np.linalg.norm(np.diff(r.X[:, 0], axis=0), axis=1) / np.diff(r.t)
+    np.testing.assert_allclose(np.linalg.norm(r.u[:-1, 0], axis=1), flown, atol=1e-9)
+    assert np.linalg.norm(r.u[-2, 0]) < 1e-6  # standing at the guard's floor

@@ -219,6 +219,9 @@ def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None 
             if sim.min_clearance is not None:
                 level = sim.min_clearance + scenario.radius
                 dX = guard_steps(ahead, X, dX, clearance, level)
+            if k % sim.record_every == 0:  # the frame keeps the velocity flown, not commanded
+                short = np.any(dX != sim.dt * velocity, axis=1)
+                record["u"][kept - 1, short] = dX[short] / sim.dt
             crossed = _tunnelled(ahead, X, dX, clearance)
             if crossed.any():  # the segment went inside: its clearance was 0 or less
                 collisions += int(np.count_nonzero(crossed))

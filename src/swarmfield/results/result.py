@@ -52,6 +52,9 @@ class Result:
     t, X, u, force, goals, in_zone
         Time, positions, velocities, the force the controller acted on, virtual targets, and
         influence-zone flags ``(T, n)``, at every ``sim.record_every``-th step and the last.
+        ``u`` is the velocity flown over the step from that frame: the vehicle's, or the
+        step's displacement over ``dt`` where `sim.max_step` or the clearance guard shortened
+        it (the last frame, with no step after it, keeps the vehicle's velocity).
     status, message
         Why the run stopped, in a word and in a sentence.
     t_end, steps

@@ -372,6 +372,15 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
                 _guard(X[i], dX[i], clearance[i], level, obs, cell, buf, end)
             for a in range(d):
                 big = max(big, abs(dX[i, a]))
+        if k % record_every == 0:  # the frame keeps the velocity flown, not commanded
+            f = counters[1] - 1
+            for i in range(n):
+                short = False
+                for a in range(d):
+                    short = short or dX[i, a] != dt * u[i, a]
+                if short:
+                    for a in range(d):
+                        rec_u[f, i, a] = dX[i, a] / dt
         least = np.inf
         for i in range(n):
             crossed[i] = False

@@ -58,9 +58,10 @@ FEASIBLE_SLACK = 1e-9
 
 
 def _solve_subset(u0: np.ndarray, A: np.ndarray, b: np.ndarray, v_max: float) -> list[np.ndarray]:
-    """The KKT candidates of one active set ``A u = b`` (rows linearly independent): the
-    projection of ``u0`` on the affine set, and, with a speed bound, the points of the affine
-    set on the sphere ``|u| = v_max`` nearest ``u0``."""
+    """The KKT candidates of one active set ``A u = b``: the projection of ``u0`` on the affine
+    set, and, with a speed bound, the point of the affine set on the sphere ``|u| = v_max``
+    nearest ``u0``. None where the rows are linearly dependent. Written with the projector on
+    the set's directions, not a basis of them, so the result does not depend on one."""
     d = u0.shape[0]
     if A.shape[0] == 0:
         out = [u0]
@@ -69,22 +70,24 @@ def _solve_subset(u0: np.ndarray, A: np.ndarray, b: np.ndarray, v_max: float) ->
             out.append(u0 * (v_max / norm) if norm > 0 else np.eye(d)[0] * v_max)
         return out
     gram = A @ A.T
-    if np.linalg.matrix_rank(gram) < A.shape[0]:
+    if abs(np.linalg.det(gram)) <= 1e-12 * np.prod(np.diag(gram)):
         return []
-    lam = np.linalg.solve(gram, A @ u0 - b)
-    out = [u0 - A.T @ lam]
-    if np.isfinite(v_max):
+    out = [u0 - A.T @ np.linalg.solve(gram, A @ u0 - b)]
+    if np.isfinite(v_max) and A.shape[0] < d:
         p = A.T @ np.linalg.solve(gram, b)  # the affine set's point of least norm
+
+        def along(v: np.ndarray) -> np.ndarray:  # v's component along the affine set
+            return v - A.T @ np.linalg.solve(gram, A @ v)
+
         left = v_max * v_max - p @ p
         if left >= 0.0:
-            basis = np.linalg.svd(A)[2][A.shape[0] :]  # orthonormal rows spanning the null space
-            if basis.shape[0] == 0:
-                out.append(p)
-            else:
-                toward = basis @ u0  # u0's direction within the affine set; any where it is 0
-                size = np.linalg.norm(toward)
-                z = toward / size if size > 0 else np.eye(basis.shape[0])[0]
-                out.append(p + basis.T @ (z * np.sqrt(left)))
+            toward = along(u0)
+            if np.linalg.norm(toward) <= 1e-12 * (1.0 + np.linalg.norm(u0)):
+                # u0 square to the set: every point on the circle is as near; take the one
+                # toward the axis the set runs most along
+                axes = np.array([along(e) for e in np.eye(d)])
+                toward = axes[np.argmax(np.linalg.norm(axes, axis=1))]
+            out.append(p + toward * (np.sqrt(left) / np.linalg.norm(toward)))
     return out
 
 

@@ -191,10 +191,12 @@ class SafetyFilter:
         after = motion.displacement(round(t + self.dt, 12))
         return (after - motion.displacement(t)) / self.dt
 
-    def barriers(self, t: float, X: np.ndarray, u0: np.ndarray) -> list[tuple[np.ndarray, ...]]:
-        """Each UAV's constraints ``(A, b, gap)`` at time ``t``: ``A u <= b``, with each
-        barrier's gap beyond its margin in metres (a pair's surfaces' distance less the margin),
-        the nearest ``max_barriers`` kept."""
+    def barriers(
+        self, t: float, X: np.ndarray, u0: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Each UAV's constraints ``(A, b)`` at time ``t``, ``A u <= b``: the ``max_barriers``
+        nearest (by the gap beyond the margin, in metres; for a pair the surfaces' distance less
+        the margin)."""
         n, d = X.shape
         v_obs = self._obstacle_velocity(t)
         speed = float(np.linalg.norm(v_obs, axis=1).max(initial=0.0))
@@ -236,7 +238,7 @@ class SafetyFilter:
             r.sort(key=lambda item: item[0])
             r = r[: self.max_barriers]
             A = np.array([a for _, a, _ in r]).reshape(len(r), d)
-            out.append((A, np.array([b for _, _, b in r]), np.array([h for h, _, _ in r])))
+            out.append((A, np.array([b for _, _, b in r])))
         return out
 
     def filter(self, t: float, X: np.ndarray, u0: np.ndarray) -> np.ndarray:
@@ -254,7 +256,7 @@ class SafetyFilter:
         V = self.V
         u = u0.copy() if self.v_max is None else limit_norm(u0, self.v_max)
         nominal = u if self.a_max is None else V + limit_norm(u - V, self.a_max * self.dt)
-        for i, (A, b, _) in enumerate(self.barriers(t, X, u0)):
+        for i, (A, b) in enumerate(self.barriers(t, X, u0)):
             if self.a_max is None:
                 cap = np.inf if self.v_max is None else float(self.v_max[i])
                 u[i], ok = project(nominal[i], A, b, cap)

@@ -3,12 +3,13 @@
     python benchmarks/safety.py [--seed 101] [--worlds 12] [--families forest,corridor,...]
                                 [--jobs 2]
 
-Flies world ``0 .. worlds-1`` of ``seed`` of each family (its defaults; ``forest`` also at
-density 4) twice, with ``sim.min_clearance`` off: without a filter and with
-``planner.safety: {}``. Prints, per family and setting, how many runs reached the goal, how many
-touched an obstacle, how many had two bodies overlap, and the runs whose filter found no safe
-velocity at some step. Runs the numpy engine (the compiled engine does not run the filter yet),
-on ``--jobs`` processes.
+Flies world ``0 .. worlds-1`` of ``seed`` of each family (its defaults; ``forest`` at densities
+2, 4 and 5; trap worlds with bodies of radius 0.15) twice, with the simulator's step guard off
+(its default): without a filter and with ``planner.safety: {}``, collisions recorded rather
+than stopping the run. Prints, per family and setting, how many runs reached the goal, how many
+touched an obstacle, how many had two bodies overlap, how many stalled, the runs whose filter
+found no safe velocity at some step, and the escapes and failed escapes. Runs the compiled
+engine where numba is installed, on ``--jobs`` processes.
 """
 
 from __future__ import annotations
@@ -21,31 +22,36 @@ from swarmfield import scenario_from_dict, simulate
 from swarmfield.model.scenario import set_values
 from swarmfield.studies.worlds import generate
 
-#: The worlds measured: a label, a family and its parameters.
-WORLDS = {
-    "forest": ("forest", {"density": 2, "shape": "grid", "uavs": 6}),
-    "forest-4": ("forest", {"density": 4}),
-    "corridor": ("corridor", {"walls": 3, "gap": 3}),
-    "moving": ("moving", {"count": 4, "speed": 2.5}),
-    "polygons": ("polygons", {"count": 10, "concave": 0.7}),
-    "forest3d": ("forest3d", {}),
+#: The worlds measured: a label, a family, its parameters and settings of the scenario.
+WORLDS: dict[str, tuple[str, dict, list]] = {
+    "forest": ("forest", {"density": 2, "shape": "grid", "uavs": 6}, []),
+    "forest-4": ("forest", {"density": 4}, []),
+    "forest-5": ("forest", {"density": 5}, []),
+    "corridor": ("corridor", {"walls": 3, "gap": 3}, []),
+    "moving": ("moving", {"count": 4, "speed": 2.5}, []),
+    "polygons": ("polygons", {"count": 10, "concave": 0.7}, []),
+    "forest3d": ("forest3d", {}, []),
+    "traps": ("traps", {}, [("uavs.radius", 0.15)]),
 }
 
 
 def run(job: tuple[str, int, int, bool]) -> dict:
     label, seed, index, safe = job
-    family, params = WORLDS[label]
+    family, params, sets = WORLDS[label]
     data = generate(family, seed, index, params)
-    values = [("sim.min_clearance", None), ("sim.engine", "numpy"), ("sim.collision", "record")]
-    values.append(("planner.safety", {} if safe else None))
+    values = [*sets, ("sim.collision", "record"), ("planner.safety", {} if safe else None)]
     r = simulate(scenario_from_dict(set_values(data, values)))
+    escapes = [e for e in r.events if e["kind"] == "escape"]
     return {
         "label": label,
         "safe": safe,
         "reached": r.reached,
         "hit": r.collisions > 0,
         "overlap": r.uav_collisions > 0,
+        "stalled": r.status == "stalled",
         "infeasible": any(e["kind"] == "safety_infeasible" for e in r.events),
+        "escapes": len(escapes),
+        "failed": sum(e["outcome"] != "escaped" for e in escapes),
         "wall": r.wall_time_s,
     }
 
@@ -63,19 +69,21 @@ def main() -> None:
     start = time.perf_counter()
     with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(run, jobs))
-    print(f"seed {args.seed}, {args.worlds} worlds each, guard off, numpy engine, "
+    print(f"seed {args.seed}, {args.worlds} worlds each, guard off, "
           f"{time.perf_counter() - start:.0f} s")  # fmt: skip
-    print(f"{'world':<10} {'filter':<7} {'reached':>8} {'hit obstacle':>13} {'bodies overlap':>15} "
-          f"{'no safe velocity':>17} {'median wall s':>14}")  # fmt: skip
+    print(f"{'world':<10} {'filter':<6} {'reached':>7} {'hit':>4} {'overlap':>7} {'stalled':>7} "
+          f"{'infeasible':>10} {'escapes (failed)':>16} {'median wall s':>13}")  # fmt: skip
     for lab in labels:
         for safe in (False, True):
             mine = [r for r in rows if r["label"] == lab and r["safe"] == safe]
             walls = sorted(r["wall"] for r in mine)
+            escapes = f"{sum(r['escapes'] for r in mine)} ({sum(r['failed'] for r in mine)})"
             print(
-                f"{lab:<10} {'on' if safe else 'off':<7} "
-                f"{sum(r['reached'] for r in mine):>5}/{len(mine):<2} "
-                f"{sum(r['hit'] for r in mine):>13} {sum(r['overlap'] for r in mine):>15} "
-                f"{sum(r['infeasible'] for r in mine):>17} {walls[len(walls) // 2]:>14.2f}"
+                f"{lab:<10} {'on' if safe else 'off':<6} "
+                f"{sum(r['reached'] for r in mine):>4}/{len(mine):<2} "
+                f"{sum(r['hit'] for r in mine):>4} {sum(r['overlap'] for r in mine):>7} "
+                f"{sum(r['stalled'] for r in mine):>7} {sum(r['infeasible'] for r in mine):>10} "
+                f"{escapes:>16} {walls[len(walls) // 2]:>13.2f}"
             )
 
 

@@ -19,7 +19,10 @@ Prints, all measured in this run on this machine:
    numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
    fresh process per cell, imports included); runs of 200 steps (50 at n = 100,000), set-up
    included. ORCA flies the same worlds with the circles as
-   32-gon RVO2 obstacles, up to n x m = 1e6 and for two steps.
+   32-gon RVO2 obstacles, up to n x m = 1e6 and for two steps;
+5. the safety filter's cost in the compiled step (``--safety`` prints only this): microseconds
+   per step with ``planner.safety: {}`` against without, at n = 5 (4.1 Group 1) and at
+   n = m = 1,000 (the throughput world, 200 steps), and their ratio.
 
 Each figure is a median over ``--repeats`` runs; compare figures of one run of this script.
 """
@@ -49,7 +52,8 @@ ORCA_LIMIT = 10**6
 
 def world(n: int, m: int, steps: int, seed: int = 0) -> dict:
     """n UAVs scattered over a square, m circles among them (none within 0.2 of a UAV), the
-    goal far away; speeds capped at 5 and a clearance guard of 0.05, so no run blows up."""
+    goal far away; speeds capped at 5, so no run blows up (at 5 per second no UAV reaches a
+    circle within 200 steps of 1e-4 s)."""
     rng = np.random.default_rng(seed)
     side = float(max(10.0, 2.0 * np.sqrt(n + m)))
     start = rng.uniform(0, side, size=(n, 2))
@@ -68,7 +72,6 @@ def world(n: int, m: int, steps: int, seed: int = 0) -> dict:
             "t_max": steps * 1e-4,
             "collision": "record",
             "record_every": steps,
-            "min_clearance": 0.05,
         },
         "uavs": {"start": start.tolist(), "gamma": 1.0, "v_max": 5.0},
         "formation": {
@@ -232,6 +235,31 @@ def moving(count: int, repeats: int) -> None:
           f"({spec_wall / fast_wall:.0f}x)")  # fmt: skip
 
 
+def safety_cost(repeats: int) -> None:
+    """The compiled step with the safety filter against without, at n = 5 and n = m = 1,000."""
+    from swarmfield.engine.simulate import simulate
+    from swarmfield.model.scenario import load_scenario, scenario_from_dict
+
+    def big(safety: str):
+        data = world(1000, 1000, 200)
+        data["planner"]["safety"] = {} if safety == "{}" else None
+        return scenario_from_dict(data)
+
+    def paper(safety: str):
+        return load_scenario(SCENARIOS / "paper-4.1-group1.yaml", [f"planner.safety={safety}"])
+
+    print("\nthe safety filter in the compiled step (median us/step, filter on / off):")
+    cases = {"n = 5 (4.1 Group 1, dt = 5e-4)": paper, "n = m = 1,000 (200 steps)": big}
+    for label, make in cases.items():
+        per_step = {}
+        for safety in ("{}", "null"):
+            sc = make(safety)
+            steps = simulate(sc).steps  # loads (or compiles) the kernel
+            per_step[safety] = median_time(lambda sc=sc: simulate(sc), repeats) / steps
+        on, off = per_step["{}"], per_step["null"]
+        print(f"  {label}: {on * 1e6:.3g} / {off * 1e6:.3g} us/step, {on / off:.2f}x")
+
+
 def one_by_one_walls(worlds: list) -> tuple[float, float]:
     """Seconds for the numpy engine and the compiled one to run ``worlds`` one by one (the
     same step counts asserted)."""
@@ -262,6 +290,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="n and m up to 10,000")
     parser.add_argument("--cell", nargs=4, metavar=("N", "M", "ENGINE", "STEPS"))
+    parser.add_argument("--safety", action="store_true", help="only the safety filter's cost")
     args = parser.parse_args()
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
@@ -271,6 +300,9 @@ def main() -> None:
         return
     if os.environ.get("SWARMFIELD_FIRST_RUN"):
         print(json.dumps(first_run()))
+        return
+    if args.safety:
+        safety_cost(args.repeats)
         return
 
     from swarmfield.engine.compiled import loop as compiled
@@ -344,6 +376,7 @@ def main() -> None:
         peaks = "/".join("-" if v is None else f"{v['peak_mib']:.0f}" for v in row.values())
         print(f"{n:>7} {m:>7} {rate['compiled']:>10} {rate['numpy']:>10} {rate['orca']:>10} "
               f"{ratio['numpy']:>15} {ratio['orca']:>14} {peaks:>18}")  # fmt: skip
+    safety_cost(args.repeats)
 
 
 if __name__ == "__main__":

@@ -38,7 +38,7 @@ def test_run_exits_1_when_the_goal_is_not_reached(tmp_path):
         app, ["run", GROUP3, "--planner", "apf", "--set", "sim.t_max=0.2", "--set", "sim.dt=1e-4"]
     )
     assert res.exit_code == 1
-    assert "timeout" in res.output
+    assert "stalled" in res.output  # apf, held behind the obstacle
 
 
 def test_quiet_prints_nothing():
@@ -102,7 +102,7 @@ def test_reproduce_exits_0_when_only_baselines_are_trapped(monkeypatch):
     res = runner.invoke(app, ["reproduce", "escape"])
     assert res.exit_code == 0, res.output
     apf_row = next(line for line in res.output.splitlines() if line.startswith("│ apf"))
-    assert "timeout" in apf_row and "%" not in apf_row
+    assert "stalled" in apf_row and "%" not in apf_row
     # The same with the paper's method failing: exit 1, and the run is named.
     cases[1] = Case("dsa-aapf", path, ["sim.dt=2e-4", "sim.t_max=0.05"], published)
     res = runner.invoke(app, ["reproduce", "escape"])
@@ -209,8 +209,9 @@ def test_compare_flies_every_world_and_writes_the_table(tmp_path):
         for v in ("dsa-aapf", "dsa-aapf+sep", "orca")
     }
     by = {(r["world"], r["variant"]): r for r in rows}
-    # Separation is what separates the variants on the crossing: without it two bodies meet.
-    assert by["crossing", "dsa-aapf"]["uav_collisions"] >= 1
+    # Every variant flies with the safety filter and no guard: nothing touches, whatever the
+    # planner (without the filter dsa-aapf's bodies meet on the crossing).
+    assert all(r["collisions"] == 0 and r["uav_collisions"] == 0 for r in rows)
     assert by["crossing", "dsa-aapf+sep"]["reached"] and by["crossing", "orca"]["reached"]
     table = (out / "table.md").read_text().splitlines()
     assert table[0].startswith("| world | variant | reached |") and len(table) == 2 + 12

@@ -176,7 +176,6 @@ def test_auto_picks_the_compiled_engine_only_where_it_can():
     ("name", "sets", "reason"),
     [
         ("paper-4.1-group1.yaml", ORCA, "orca is not compiled"),
-        ("example-open.yaml", ["planner.safety={}"], "planner.safety is not compiled yet"),
     ],
 )
 def test_compiled_engine_refuses_what_it_does_not_cover(name, sets, reason):

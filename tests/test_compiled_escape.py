@@ -96,6 +96,9 @@ def test_random_escapes_draw_the_same_numbers(index):
     _, data = trap_world(seed=2, index=index)
     data["planner"]["name"] = "sa-apf"
     data["sim"]["t_max"] = 0.5
+    # the draws of a whole run: not ended by a stall, nor by a wall (without the guard, sa-apf
+    # flies into one in world 1)
+    data["sim"].update(stall=None, collision="record")
     fast = assert_same_escape_run(scenario_from_dict(data))
     assert sum(e["accepted"] for e in fast.events) > 0
 
@@ -136,6 +139,9 @@ def test_a_run_with_more_escapes_than_rows_makes_room(monkeypatch):
     _, data = trap_world(seed=2, index=0)
     data["planner"]["name"] = "sa-apf"
     data["sim"]["t_max"] = 0.5
+    # the draws of a whole run: not ended by a stall, nor by a wall (without the guard, sa-apf
+    # flies into one in world 1)
+    data["sim"].update(stall=None, collision="record")
     fast = assert_same_escape_run(scenario_from_dict(data))
     assert len(fast.events) > 2
 

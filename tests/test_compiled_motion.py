@@ -87,7 +87,9 @@ def test_obstacles_are_placed_where_world_at_places_them(data):
     obs = obstacle_arrays(sc)
     assert obs[GRIDF][GRID_ON] == 0.0  # the grid bins obstacles where they are at t = 0
     mo = motion_arrays(sc, obs, round(sc.sim.t_max / sc.sim.dt))
-    assert mo[TIMES].shape[0] == round(sc.sim.t_max / sc.sim.dt) + 1
+    # every step's time and the one after the last (where the safety filter's obstacle
+    # velocity over the last step ends)
+    assert mo[TIMES].shape[0] == round(sc.sim.t_max / sc.sim.dt) + 2
     d = sc.dim
     for k in range(0, mo[TIMES].shape[0], 7):
         place(obs, mo, k)

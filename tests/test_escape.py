@@ -98,7 +98,7 @@ def paper_traps():
 
 @pytest.mark.parametrize("trap", ["left-open", "bottom-open"])
 def test_paper_traps_hold_apf_and_dsa_aapf_escapes_without_collisions(paper_traps, trap):
-    assert paper_traps[trap, "apf"].status.value == "timeout"
+    assert paper_traps[trap, "apf"].status.value == "stalled"
     r = paper_traps[trap, "dsa-aapf"]
     assert r.status.value == "goal_reached" and r.collisions == 0
     summary = r.summary()
@@ -141,7 +141,7 @@ def test_literal_paper_escape_does_not_get_out():
         "sim.t_max=1.0",
     ]
     r = simulate(load_scenario(scenario_path("paper-4.3-left-open.yaml"), literal))
-    assert r.status.value == "timeout"
+    assert r.status.value == "stalled"
     assert r.summary()["escapes"] >= 2  # it "escaped" and was trapped again
 
 
@@ -305,7 +305,7 @@ def test_lookahead_detection_turns_the_leader_away_before_the_trap():
 def test_3d_cup_escapes():
     path = scenario_path("example-3d-trap.yaml")
     assert simulate(load_scenario(path, ["planner.name=aapf", "sim.t_max=0.6"])).status.value == (
-        "timeout"
+        "stalled"
     )
     r = simulate(load_scenario(path))
     assert r.status.value == "goal_reached" and r.collisions == 0
@@ -321,10 +321,14 @@ def test_same_u_drawn_three_ways_is_escaped():
         assert r.status.value == "goal_reached", spec
 
 
-def test_no_wall_is_crossed_whatever_the_gain():
-    """Gains 30 times the paper's: the guard keeps every UAV out of the walls."""
+@pytest.mark.parametrize("keeper", ["sim.min_clearance=0.05", "planner.safety={}"])
+def test_no_wall_is_crossed_whatever_the_gain(keeper):
+    """Gains 30 times the paper's: without help they carry a UAV into a wall; the simulator's
+    guard (a device no vehicle has) or the planner's own safety filter keeps every UAV out."""
     path = scenario_path("paper-4.3-left-open.yaml")
-    r = simulate(load_scenario(path, ["uavs.gamma=[30, 90, 150, 90, 90]", "sim.t_max=0.5"]))
+    strong = ["uavs.gamma=[30, 90, 150, 90, 90]", "sim.t_max=0.5"]
+    assert simulate(load_scenario(path, strong)).collisions > 0
+    r = simulate(load_scenario(path, [*strong, keeper]))
     assert r.collisions == 0 and r.min_obstacle_clearance > 0
 
 

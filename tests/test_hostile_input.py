@@ -223,7 +223,7 @@ def test_any_damaged_scenario_is_a_scenario_error_or_runs(data):
         assert "\n" not in str(err)
         return
     result = simulate(sc)
-    assert result.status.value in {"goal_reached", "timeout", "collision", "diverged"}
+    assert result.status.value in {"goal_reached", "stalled", "timeout", "collision", "diverged"}
     assert np.isfinite(result.t).all()
 
 

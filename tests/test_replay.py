@@ -31,7 +31,9 @@ HOSTILE = "</script><script>window.hacked = 1</script><b>bold</b> & more"
 @pytest.fixture(scope="module")
 def escape_run(tmp_path_factory):
     """Section 4.3, left-open trap, shortened: escapes happen, the goal is not needed."""
-    sc = load_scenario(scenario_path("paper-4.3-left-open.yaml"), ["sim.t_max=0.2"])
+    sc = load_scenario(
+        scenario_path("paper-4.3-left-open.yaml"), ["sim.t_max=0.2", "sim.stall=null"]
+    )
     result = simulate(sc)
     assert any(e["kind"] == "escape" for e in result.events)
     folder = tmp_path_factory.mktemp("runs") / "trap"

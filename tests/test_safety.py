@@ -176,7 +176,7 @@ def test_a_uav_driven_at_a_wall_stops_at_its_margin():
     )  # fmt: skip
     assert sc.sim.min_clearance is None
     r = simulate(sc)
-    assert r.collisions == 0 and r.status == "timeout"
+    assert r.collisions == 0 and r.status == "stalled"  # held at the wall, it ends stalled
     gap = 5.0 - r.X[-1, 0, 0] - 0.2
     assert 0.1 - 1e-6 <= gap <= 0.1 + 0.01, gap  # at the margin, not short of it
     assert r.min_obstacle_clearance >= 0.2 + 0.1 - 1e-6

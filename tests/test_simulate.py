@@ -48,7 +48,7 @@ def test_collision_can_be_recorded_and_the_run_goes_on():
 
 def test_clearance_guard_keeps_uavs_out():
     r = simulate(through_circle(min_clearance=0.2, t_max=0.2))
-    assert r.status is Status.TIMEOUT and r.collisions == 0
+    assert r.status is Status.STALLED and r.collisions == 0  # held in front of the circle
     from swarmfield.engine.loop import GUARD_SLACK
 
     assert r.min_obstacle_clearance >= 0.2 - r.steps * GUARD_SLACK
@@ -155,7 +155,7 @@ def test_planner_can_be_switched_and_apf_stalls_behind_the_obstacle():
     (the equilibrium of Fig. 3 case 1); AAPF's consensus coupling pulls it round."""
     sc = scenario_from_dict(apply_overrides(PAPER_41, ["planner.name=apf", "sim.t_max=0.5"]))
     r = simulate(sc)
-    assert r.status is Status.TIMEOUT
+    assert r.status is Status.STALLED and "UAVs 1 at (" in r.message
     leader = r.X[-1, 0]
     assert 21.5 < leader[0] < 24.5 and abs(leader[1] - 11.0) < 1e-9
 

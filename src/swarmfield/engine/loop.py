@@ -10,6 +10,8 @@ tested against this loop. The run stops at the first of:
   long enough to reach an obstacle, so no step tunnels through a thin wall unseen), unless
   ``sim.collision`` is ``record``, in which case entries are counted and the run goes on;
 * ``goal_reached``: ``max_i ||X_i - X_gi|| < sim.tol``; ``t_end`` is that time;
+* ``stalled`` (with ``sim.stall``, on by default): every UAV not yet within ``sim.tol`` of its
+  final slot has stopped closing on it ([`Stall`][]);
 * ``diverged``: a velocity or position is not finite, or a UAV is farther than
   `BLOWUP_FACTOR` scene sizes from the scene;
 * ``timeout``: ``t = sim.t_max``.
@@ -48,11 +50,79 @@ GUARD_SLACK = 1e-9
 PROGRESS_STEPS = 200
 
 
+#: Most stalled UAVs a stop's message names with their positions.
+STALL_NAMED = 4
+
+
+class Stall:
+    """``sim.stall``: each UAV's distance beyond ``sim.tol`` to its final slot (the goal less
+    its offset, ``X_g1 - D_i``: where it ends, not the target that moves with the leader) at
+    its last progress (``mark``) and the step of that progress (``since``); the compiled
+    engine keeps the same two arrays.
+
+    A UAV progresses at a step where that distance is at most ``fraction`` of its ``mark``, or
+    at most its mark less ``share`` of the distance at step 0 (``start``); the mark is then
+    the distance, at least 0 (a UAV within ``tol`` progresses while it stays there). The run
+    stalls where every UAV farther than ``tol`` has not progressed for ``window`` steps.
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        spec, sim = scenario.sim.stall, scenario.sim
+        self.on = spec is not None
+        self.fraction = 0.0 if spec is None else spec.fraction
+        self.share = 0.0 if spec is None else spec.share
+        self.window = stall_window(scenario)
+        self.tol = sim.tol
+        self.final = final_slots(scenario)
+        self.mark = np.full(scenario.n, np.inf)
+        self.since = np.zeros(scenario.n, dtype=np.int64)
+        self.start = np.zeros(scenario.n)
+
+    def stalled(self, k: int, X: np.ndarray) -> bool:
+        """Record step ``k``'s positions ``X``; whether the run has stalled."""
+        if not self.on:
+            return False
+        gap = np.sqrt(np.einsum("nd,nd->n", X - self.final, X - self.final)) - self.tol
+        if k == 0:
+            self.start = np.maximum(gap, 0.0)
+        better = (gap <= self.fraction * self.mark) | (gap <= self.mark - self.share * self.start)
+        self.mark[better] = np.maximum(gap[better], 0.0)
+        self.since[better] = k
+        away = gap > 0
+        return bool(away.any() and (k - self.since[away] >= self.window).all())
+
+
+def final_slots(scenario: Scenario) -> np.ndarray:
+    """``(n, d)``: where each UAV ends, the goal less its offset (``X_g1 - D_i``)."""
+    f = scenario.formation_model
+    return f.goal[None, :] - f.offsets
+
+
+def stall_window(scenario: Scenario) -> int:
+    """``sim.stall.window`` in steps (a quarter of ``t_max`` when it is not given; -1 off)."""
+    spec, sim = scenario.sim.stall, scenario.sim
+    if spec is None:
+        return -1
+    return max(1, round((sim.t_max / 4 if spec.window is None else spec.window) / sim.dt))
+
+
+def stalled_uavs(X: np.ndarray, final: np.ndarray, tol: float) -> str:
+    """The UAVs farther than ``tol`` from their final slots at a stall, and where they are, as a
+    message's words (1-based; the first `STALL_NAMED` with their positions)."""
+    away = np.flatnonzero(np.sqrt(np.einsum("nd,nd->n", X - final, X - final)) - tol > 0)
+    where = ", ".join(
+        f"{i + 1} at ({', '.join(f'{x:.3g}' for x in X[i])})" for i in away[:STALL_NAMED]
+    )
+    more = f" and {away.size - STALL_NAMED} more" if away.size > STALL_NAMED else ""
+    return f"UAV{'s' if away.size > 1 else ''} {where}{more}"
+
+
 def describe_stop(reason: str, t: float, step: int, **detail: Any) -> tuple[Status, str]:
     """The status and message of a stop, for both engines.
 
     ``reason`` is ``obstacle`` (``uav``, 0-based, and ``how``), ``bodies`` (``pair``),
-    ``goal``, ``timeout`` (``t_max``, ``deviation``), ``velocity`` or ``blew_up``.
+    ``goal``, ``stalled`` (``uavs``, the words of [`stalled_uavs`][], and ``window`` in
+    seconds), ``timeout`` (``t_max``, ``deviation``), ``velocity`` or ``blew_up``.
     """
     if reason == "obstacle":
         return Status.COLLISION, f"UAV {detail['uav'] + 1} {detail['how']} an obstacle by t={t:.6g}"
@@ -61,6 +131,12 @@ def describe_stop(reason: str, t: float, step: int, **detail: Any) -> tuple[Stat
         return Status.COLLISION, f"UAVs {i + 1} and {j + 1} overlap at t={t:.6g}"
     if reason == "goal":
         return Status.GOAL_REACHED, f"goal reached at t={t:.6g}"
+    if reason == "stalled":
+        return (
+            Status.STALLED,
+            f"stalled at t={t:.6g}: no progress toward the goal for {detail['window']:.3g} s; "
+            f"{detail['uavs']}",
+        )
     if reason == "timeout":
         return (
             Status.TIMEOUT,
@@ -152,6 +228,7 @@ def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None 
     crossed = np.zeros(n, dtype=bool)
     collisions = 0
     bodies = BodyContacts(scenario.radius)
+    stall = Stall(scenario)
     vehicle = Vehicle(scenario)
     uav_collisions = 0
     diverged_step = None
@@ -177,6 +254,7 @@ def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None 
             deviation = float(
                 np.sqrt(np.max(np.einsum("nd,nd->n", X - step.goals, X - step.goals)))
             )
+            stalled = stall.stalled(k, X)
 
             status = None
             if (inside.any() or crossed.any()) and sim.collision == "stop":
@@ -187,6 +265,10 @@ def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None 
                 status, message = describe_stop("bodies", t, k, pair=pair)
             elif deviation < sim.tol:
                 status, message = describe_stop("goal", t, k)
+            elif stalled:
+                uavs = stalled_uavs(X, stall.final, sim.tol)
+                window = stall.window * sim.dt
+                status, message = describe_stop("stalled", t, k, uavs=uavs, window=window)
             elif k >= max_steps:
                 status, message = describe_stop(
                     "timeout", t, k, t_max=sim.t_max, deviation=deviation

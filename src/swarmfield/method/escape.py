@@ -575,7 +575,11 @@ class Escape:
                 | (self.flown[idx] >= s.max_length)
             )
             if escaped.any():
-                self._finish(t, idx[escaped], "escaped")
+                # An escape whose test passes nearer the trap than a stall's distance has not
+                # left it: "caught", a failure, whatever the test says.
+                left = np.linalg.norm(X[idx] - self.trap[idx], axis=1) >= s.stall_distance
+                self._finish(t, idx[escaped & left], "escaped")
+                self._finish(t, idx[escaped & ~left], "caught")
             if gave_up.any():
                 self._finish(t, idx[gave_up], "failed")
         rho_g = np.linalg.norm(X - field.goals, axis=1)

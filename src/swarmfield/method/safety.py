@@ -41,7 +41,6 @@ decelerates at ``a_max``) and the run's events record it.
 
 from __future__ import annotations
 
-from itertools import combinations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -57,38 +56,237 @@ if TYPE_CHECKING:
 FEASIBLE_SLACK = 1e-9
 
 
-def _solve_subset(u0: np.ndarray, A: np.ndarray, b: np.ndarray, v_max: float) -> list[np.ndarray]:
-    """The KKT candidates of one active set ``A u = b``: the projection of ``u0`` on the affine
-    set, and, with a speed bound, the point of the affine set on the sphere ``|u| = v_max``
-    nearest ``u0``. None where the rows are linearly dependent. Written with the projector on
-    the set's directions, not a basis of them, so the result does not depend on one."""
+#: Rows of the programme's scratch vectors ([`programme_scratch`][]; the last ``d`` hold the
+#: axes).
+BEST, CAND, P, TOWARD, WORK, AXES = range(6)
+
+# The programme below is written one number at a time, as the compiled engine runs it (it
+# compiles these very functions, `swarmfield.engine.compiled.safety`), so both engines choose
+# the same velocity to the bit: where two barriers are nearly parallel their small systems are
+# ill-conditioned, and two ways of rounding would part there.
+
+
+def programme_scratch(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scratch of [`project_into`][] in ``d`` dimensions: vectors ``(5 + d, d)`` (rows named
+    `BEST` ... `AXES`), a Gram matrix, its copy to eliminate and two right-hand sides
+    ``(10, 3)``, and the rows of an active set ``(3,)``."""
+    return np.zeros((5 + d, d)), np.zeros((10, 3)), np.zeros(3, dtype=np.int64)
+
+
+def _norm(v: np.ndarray) -> float:
+    """Euclidean norm, summed in axis order."""
+    s = 0.0
+    for a in range(v.shape[0]):
+        s += v[a] * v[a]
+    return np.sqrt(s)
+
+
+def _solve(G: np.ndarray, R: np.ndarray, s: int, cols: int) -> float:
+    """Solve ``G y = R[c]`` for the first ``cols`` rows of ``R`` (right-hand sides, replaced by
+    the solutions) by Gaussian elimination with partial pivoting on the ``s x s`` system ``G``
+    (changed); returns ``det(G)`` (0 where a pivot vanishes)."""
+    det = 1.0
+    for c in range(s):
+        piv = c
+        for r in range(c + 1, s):
+            if abs(G[r, c]) > abs(G[piv, c]):
+                piv = r
+        if piv != c:
+            det = -det
+            for q in range(s):
+                G[c, q], G[piv, q] = G[piv, q], G[c, q]
+            for k in range(cols):
+                R[k, c], R[k, piv] = R[k, piv], R[k, c]
+        det *= G[c, c]
+        if G[c, c] == 0.0:
+            return 0.0
+        for r in range(c + 1, s):
+            f = G[r, c] / G[c, c]
+            for q in range(c, s):
+                G[r, q] -= f * G[c, q]
+            for k in range(cols):
+                R[k, r] -= f * R[k, c]
+    for k in range(cols):
+        for r in range(s - 1, -1, -1):
+            acc = R[k, r]
+            for q in range(r + 1, s):
+                acc -= G[r, q] * R[k, q]
+            R[k, r] = acc / G[r, r]
+    return det
+
+
+def _feasible(
+    u: np.ndarray, A: np.ndarray, b: np.ndarray, k: int, v_max: float, scale: float
+) -> bool:
+    """``A[:k] u <= b[:k]`` and ``|u| <= v_max``, each within a relative `FEASIBLE_SLACK`."""
+    for r in range(k):
+        s = 0.0
+        for a in range(u.shape[0]):
+            s += A[r, a] * u[a]
+        if not s <= b[r] + FEASIBLE_SLACK * scale:
+            return False
+    uu = 0.0
+    for a in range(u.shape[0]):
+        uu += u[a] * u[a]
+    return uu <= v_max * v_max * (1 + FEASIBLE_SLACK) + FEASIBLE_SLACK
+
+
+def _try(
+    u: np.ndarray, u0: np.ndarray, A: np.ndarray, b: np.ndarray, k: int, v_max: float,
+    scale: float, best: np.ndarray, best_cost: float,
+) -> float:  # fmt: skip
+    """Keep candidate ``u`` in ``best`` if it is feasible and nearer ``u0`` than the best so
+    far; the new best cost."""
+    cost = 0.0
+    for a in range(u.shape[0]):
+        cost += (u[a] - u0[a]) * (u[a] - u0[a])
+    if cost < best_cost and _feasible(u, A, b, k, v_max, scale):
+        for a in range(u.shape[0]):
+            best[a] = u[a]
+        return cost
+    return best_cost
+
+
+def _along(
+    v: np.ndarray, A: np.ndarray, rows: np.ndarray, s: int, gram: np.ndarray, G: np.ndarray,
+    R: np.ndarray, out: np.ndarray,
+) -> None:  # fmt: skip
+    """``v``'s component along the affine set of the active ``rows[:s]``,
+    ``v - A^T gram^-1 A v``, into ``out``."""
+    for q in range(s):
+        for c in range(s):
+            G[q, c] = gram[q, c]
+        acc = 0.0
+        for a in range(v.shape[0]):
+            acc += A[rows[q], a] * v[a]
+        R[0, q] = acc
+    _solve(G, R, s, 1)
+    for a in range(v.shape[0]):
+        acc = 0.0
+        for q in range(s):
+            acc += A[rows[q], a] * R[0, q]
+        out[a] = v[a] - acc
+
+
+def _subset(
+    u0: np.ndarray, A: np.ndarray, b: np.ndarray, k: int, v_max: float, scale: float,
+    rows: np.ndarray, s: int, vw: np.ndarray, sq: np.ndarray, best: np.ndarray,
+    best_cost: float,
+) -> float:  # fmt: skip
+    """Try the KKT candidates of the active set ``A[rows[:s]] u = b[rows[:s]]`` against
+    ``best``: the projection of ``u0`` on the affine set and, with a speed bound, the point of
+    the affine set on the sphere ``|u| = v_max`` nearest ``u0``; none where the rows are
+    linearly dependent. Written with the projector on the set's directions, not a basis of
+    them, so the result does not depend on one. Returns the new best cost."""
     d = u0.shape[0]
-    if A.shape[0] == 0:
-        out = [u0]
+    cand, p, toward, work, axes = vw[CAND], vw[P], vw[TOWARD], vw[WORK], vw[AXES:]
+    gram, G, R = sq[0:3], sq[3:6], sq[6:10]
+    if s == 0:
+        best_cost = _try(u0, u0, A, b, k, v_max, scale, best, best_cost)
         if np.isfinite(v_max):
-            norm = np.linalg.norm(u0)
-            out.append(u0 * (v_max / norm) if norm > 0 else np.eye(d)[0] * v_max)
-        return out
-    gram = A @ A.T
-    if abs(np.linalg.det(gram)) <= 1e-12 * np.prod(np.diag(gram)):
-        return []
-    out = [u0 - A.T @ np.linalg.solve(gram, A @ u0 - b)]
-    if np.isfinite(v_max) and A.shape[0] < d:
-        p = A.T @ np.linalg.solve(gram, b)  # the affine set's point of least norm
+            size = _norm(u0)
+            for a in range(d):
+                if size > 0:
+                    cand[a] = u0[a] * (v_max / size)
+                else:
+                    cand[a] = v_max if a == 0 else 0.0
+            best_cost = _try(cand, u0, A, b, k, v_max, scale, best, best_cost)
+        return best_cost
+    diag = 1.0
+    for q in range(s):
+        for c in range(s):
+            acc = 0.0
+            for a in range(d):
+                acc += A[rows[q], a] * A[rows[c], a]
+            gram[q, c] = acc
+            G[q, c] = acc
+        diag *= gram[q, q]
+        acc = 0.0
+        for a in range(d):
+            acc += A[rows[q], a] * u0[a]
+        R[0, q] = acc - b[rows[q]]
+        R[1, q] = b[rows[q]]
+    if abs(_solve(G, R, s, 2)) <= 1e-12 * diag:
+        return best_cost
+    for a in range(d):
+        acc, acc_p = 0.0, 0.0
+        for q in range(s):
+            acc += A[rows[q], a] * R[0, q]
+            acc_p += A[rows[q], a] * R[1, q]
+        cand[a] = u0[a] - acc  # the projection on the affine set
+        p[a] = acc_p  # the affine set's point of least norm
+    best_cost = _try(cand, u0, A, b, k, v_max, scale, best, best_cost)
+    if not (np.isfinite(v_max) and s < d):
+        return best_cost
+    pp = 0.0
+    for a in range(d):
+        pp += p[a] * p[a]
+    left = v_max * v_max - pp
+    if not left >= 0.0:
+        return best_cost
+    _along(u0, A, rows, s, gram, G, R, toward)
+    if _norm(toward) <= 1e-12 * (1.0 + _norm(u0)):
+        # u0 square to the set: every point on the circle is as near; take the one toward
+        # the axis the set runs most along
+        most, pick = -1.0, 0
+        for e in range(d):
+            for a in range(d):
+                work[a] = 1.0 if a == e else 0.0
+            _along(work, A, rows, s, gram, G, R, axes[e])
+            size = _norm(axes[e])
+            if size > most:
+                most, pick = size, e
+        for a in range(d):
+            toward[a] = axes[pick, a]
+    size = _norm(toward)
+    for a in range(d):
+        cand[a] = p[a] + toward[a] * (np.sqrt(left) / size)
+    return _try(cand, u0, A, b, k, v_max, scale, best, best_cost)
 
-        def along(v: np.ndarray) -> np.ndarray:  # v's component along the affine set
-            return v - A.T @ np.linalg.solve(gram, A @ v)
 
-        left = v_max * v_max - p @ p
-        if left >= 0.0:
-            toward = along(u0)
-            if np.linalg.norm(toward) <= 1e-12 * (1.0 + np.linalg.norm(u0)):
-                # u0 square to the set: every point on the circle is as near; take the one
-                # toward the axis the set runs most along
-                axes = np.array([along(e) for e in np.eye(d)])
-                toward = axes[np.argmax(np.linalg.norm(axes, axis=1))]
-            out.append(p + toward * (np.sqrt(left) / np.linalg.norm(toward)))
-    return out
+def project_into(
+    u0: np.ndarray, A: np.ndarray, b: np.ndarray, k: int, v_max: float, vw: np.ndarray,
+    sq: np.ndarray, rows: np.ndarray, out: np.ndarray,
+) -> bool:  # fmt: skip
+    """[`project`][] on the first ``k`` rows of ``A`` and ``b`` with the scratch of
+    [`programme_scratch`][], the velocity into ``out``; whether one exists."""
+    d = u0.shape[0]
+    most_b, most_u = 0.0, 0.0
+    for r in range(k):
+        most_b = max(most_b, abs(b[r]))
+    for a in range(d):
+        most_u = max(most_u, abs(u0[a]))
+    scale = 1.0 + most_b + most_u
+    if np.isfinite(v_max):
+        scale += v_max
+    if _feasible(u0, A, b, k, v_max, scale):
+        for a in range(d):
+            out[a] = u0[a]
+        return True
+    best = vw[BEST]
+    for a in range(d):
+        best[a] = 0.0
+    cost = _subset(u0, A, b, k, v_max, scale, rows, 0, vw, sq, best, np.inf)
+    for r0 in range(k):  # every active set of at most d rows, in lexicographic order
+        rows[0] = r0
+        cost = _subset(u0, A, b, k, v_max, scale, rows, 1, vw, sq, best, cost)
+        if d < 2:
+            continue
+        for r1 in range(r0 + 1, k):
+            rows[1] = r1
+            cost = _subset(u0, A, b, k, v_max, scale, rows, 2, vw, sq, best, cost)
+            if d < 3:
+                continue
+            for r2 in range(r1 + 1, k):
+                rows[2] = r2
+                cost = _subset(u0, A, b, k, v_max, scale, rows, 3, vw, sq, best, cost)
+    for a in range(d):
+        out[a] = best[a]
+    return bool(np.isfinite(cost))
+
+
+#: The functions of the programme, which the compiled engine compiles as they are.
+PROGRAMME = (_norm, _solve, _feasible, _try, _along, _subset, project_into)
 
 
 def project(
@@ -104,24 +302,12 @@ def project(
     the constraints admit no velocity.
     """
     d = u0.shape[0]
-    scale = 1.0 + float(np.max(np.abs(b), initial=0.0)) + float(np.abs(u0).max(initial=0.0))
-    if np.isfinite(v_max):
-        scale += v_max
-
-    def feasible(u: np.ndarray) -> bool:
-        ok = bool(np.all(A @ u <= b + FEASIBLE_SLACK * scale))
-        return ok and float(u @ u) <= v_max * v_max * (1 + FEASIBLE_SLACK) + FEASIBLE_SLACK
-
-    if feasible(u0):
-        return u0.copy(), True
-    best, best_cost = np.zeros(d), np.inf
-    for size in range(0, min(d, A.shape[0]) + 1):
-        for rows in combinations(range(A.shape[0]), size):
-            for u in _solve_subset(u0, A[list(rows)], b[list(rows)], v_max):
-                cost = float((u - u0) @ (u - u0))
-                if cost < best_cost and feasible(u):
-                    best, best_cost = u, cost
-    return best, bool(np.isfinite(best_cost))
+    vw, sq, rows = programme_scratch(d)
+    out = np.zeros(d)
+    A = np.ascontiguousarray(A, dtype=float).reshape(-1, d)
+    b = np.asarray(b, dtype=float)
+    ok = project_into(u0, A, b, A.shape[0], float(v_max), vw, sq, rows, out)
+    return out, ok
 
 
 class SafetyFilter:
@@ -184,11 +370,12 @@ class SafetyFilter:
 
     def _obstacle_velocity(self, t: float) -> np.ndarray:
         """``(m, d)``: each obstacle's velocity over the step from ``t``, its displacement over
-        the step divided by ``dt`` (zero for a world that does not move)."""
+        the step (to the next step's time, as the loop computes it) divided by ``dt`` (zero for
+        a world that does not move)."""
         motion = self.world.motion
         if motion is None:
             return np.zeros((self.world.n_obstacles, self.world.dim))
-        after = motion.displacement(round(t + self.dt, 12))
+        after = motion.displacement(round((round(t / self.dt) + 1) * self.dt, 12))
         return (after - motion.displacement(t)) / self.dt
 
     def barriers(
@@ -211,6 +398,8 @@ class SafetyFilter:
             for k in range(c.uav.shape[0]):
                 rows[c.uav[k]].append((float(h[k]), -c.normal[k], float(bound[k])))
         i, j = pairs_within(X, reach)
+        apart = np.linalg.norm(X[i] - X[j], axis=1) > 0  # a coincident pair has no direction
+        i, j = i[apart], j[apart]
         if i.size:
             gap = X[i] - X[j]
             rho = np.linalg.norm(gap, axis=1)

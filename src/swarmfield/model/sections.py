@@ -83,6 +83,24 @@ class Section(BaseModel):
         return data
 
 
+class StallSpec(Section):
+    """``sim.stall``: a run whose UAVs stop closing on the goal ends as ``stalled``, not as a
+    ``timeout`` at `t_max`. A UAV makes progress when its distance beyond `tol` to its final
+    slot (the goal less its offset) falls to `fraction` of what it was at its last progress
+    (its mark), or below the mark by `share` of that distance at the start; the run stalls at
+    the first step where every UAV not within `tol` has made none for `window`. ``null`` off;
+    ``{}`` on with these defaults. Not in the paper."""
+
+    window: Positive | None = None
+    """[s] how long without progress makes a stall; ``null``: a quarter of `t_max`."""
+    fraction: Annotated[float, Field(gt=0, lt=1)] = 0.9
+    """[-] a UAV progresses when its distance beyond `tol` falls to this part of its mark (0.9:
+    a tenth closer), the rule near the end ..."""
+    share: Annotated[float, Field(gt=0, lt=1)] = 0.01
+    """[-] ... or falls by this share of its distance beyond `tol` at the start, the rule far
+    from the goal."""
+
+
 class SimSettings(Section):
     """The ``sim`` section: integration and stopping."""
 
@@ -101,7 +119,12 @@ class SimSettings(Section):
     """[m] cap on each UAV's displacement in one step; ``null``: no cap. Not in the paper."""
     min_clearance: Positive | None = None
     """[m] clearance guard: each step is shortened along its path so the UAV comes no closer than
-    this, beyond its body radius, to an obstacle; ``null``: no guard. Not in the paper."""
+    this, beyond its body radius, to an obstacle; ``null`` (the default): no guard. A device of
+    the simulator that no vehicle has (it moves a UAV where its planner did not send it): for
+    a run safe by its own planning, use `planner.safety`. Not in the paper."""
+    stall: StallSpec | None = Field(default_factory=StallSpec)
+    """[-] the ``stalled`` stop ([`StallSpec`][swarmfield.model.sections.StallSpec]): on by
+    default; ``null`` runs on to `t_max` however little the UAVs progress."""
     record_every: Count = 1
     """[-] keep every k-th step (and the last) in the result; path lengths and clearances are
     still accumulated over every step."""

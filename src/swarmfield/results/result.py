@@ -31,6 +31,7 @@ class Status(str, Enum):
 
     GOAL_REACHED = "goal_reached"
     TIMEOUT = "timeout"
+    STALLED = "stalled"
     COLLISION = "collision"
     DIVERGED = "diverged"
 

@@ -3,7 +3,7 @@
 # the cup; dsa-aapf turns its escape force in the plane spanned by F_att and F_rep.
 name: example-3d-trap
 description: "3D formation escaping a box-shaped cup open on one side."
-sim: {dt: 1.0e-4, t_max: 3.0, tol: 0.01, max_step: 0.5, min_clearance: 0.05}
+sim: {dt: 1.0e-4, t_max: 3.0, tol: 0.01, max_step: 0.5}
 uavs:
   start: [[1, 10, 5], [0, 11, 5.5], [0, 9, 5.5], [-1, 12, 6], [-1, 8, 6]]
   gamma: [1, 3, 5, 3, 3]

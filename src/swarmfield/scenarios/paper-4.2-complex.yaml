@@ -35,5 +35,6 @@ planner:
   rho_g: 0.2
   h: [13, 1.7, 1.7, 1.7, 1.7]
   tau: [27, 4, 4, 4, 4]
+  safety: null  # the paper's method, unfiltered (the filter is on in the world families)
   controller: {s: sat, phi: fixed-time}
 seed: 0

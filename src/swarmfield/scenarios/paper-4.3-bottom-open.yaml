@@ -5,7 +5,7 @@
 # Parameters as the first test with theta0 = 2 pi / 5 (72 degrees) and the printed starts.
 name: paper-4.3-bottom-open
 description: "Paper 4.3: escape from a bottom-open U of circles (our geometry)."
-sim: {dt: 1.0e-4, t_max: 3.0, tol: 0.01, max_step: 0.5, min_clearance: 0.05}
+sim: {dt: 1.0e-4, t_max: 3.0, tol: 0.01, max_step: 0.5}
 uavs:
   start: [[1, 1], [1, 3], [1, 2], [1, 2], [1, 0]]
   gamma: [1, 3, 5, 3, 3]
@@ -47,6 +47,7 @@ planner:
   rho_g: 0.2
   h: [40, 4, 4, 4, 4]
   tau: [27, 4, 4, 4, 4]
+  safety: null  # the paper's method, unfiltered (the filter is on in the world families)
   controller: {s: sat, phi: fixed-time}
   # The paper detects a trap once the UAV is stuck in it (its Fig. 21 shows the leader inside
   # the U); swarmfield's default looks ahead and turns before the U (docs/escape.md).

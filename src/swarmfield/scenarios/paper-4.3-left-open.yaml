@@ -4,12 +4,12 @@
 # x = 9 between them; open toward x < 4. The leader's straight line from (1, 2) to the goal
 # (13, 12) enters the opening and meets the back wall, where the field has a local minimum.
 # Parameters as printed: h = (40, 4, 4, 4, 4), tau_2..5 = 4 (tau_1 = 27, not given, as in 4.1),
-# T0 = 10, beta = 0.99, c = 1.28, theta0 = 4 pi / 9 (80 degrees). The step cap (max_step) and
-# clearance guard (min_clearance) keep every UAV out of the walls whatever the gain.
+# T0 = 10, beta = 0.99, c = 1.28, theta0 = 4 pi / 9 (80 degrees). The step cap (max_step) keeps
+# one step of the strong fields shorter than a wall is thick; nothing else keeps a UAV out.
 # The paper's duplicate start positions (UAVs 2 and 4, 3 and 5) are kept.
 name: paper-4.3-left-open
 description: "Paper 4.3: escape from a left-open U of circles (our geometry)."
-sim: {dt: 1.0e-4, t_max: 3.0, tol: 0.01, max_step: 0.5, min_clearance: 0.05}
+sim: {dt: 1.0e-4, t_max: 3.0, tol: 0.01, max_step: 0.5}
 uavs:
   start: [[1, 2], [0, 7], [0, 5], [0, 7], [0, 5]]
   gamma: [1, 3, 5, 3, 3]
@@ -52,6 +52,7 @@ planner:
   rho_g: 0.2
   h: [40, 4, 4, 4, 4]
   tau: [27, 4, 4, 4, 4]
+  safety: null  # the paper's method, unfiltered (the filter is on in the world families)
   controller: {s: sat, phi: fixed-time}
   # The paper detects a trap once the UAV is stuck in it (its Fig. 21 shows the leader inside
   # the U); swarmfield's default looks ahead and turns before the U (docs/escape.md).

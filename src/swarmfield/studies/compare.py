@@ -5,7 +5,8 @@ Every variant of `VARIANTS` flies every world with the same bodies, speed bounds
 gains, so the only difference is the planner. The first three worlds are the shipped
 ``example-open``, ``example-crossing`` and ``example-moving`` scenarios (physical units, bodies
 of 0.2 m, 4 m/s, 8 m/s^2); the traps are [`swarmfield.studies.traps.trap_world`][] at the paper's
-scale with `TRAP_SETTINGS` added, so ORCA has its speed bound and every UAV a body.
+scale with `TRAP_SETTINGS` added, so ORCA has its speed bound and every UAV a body. Every
+variant flies with the safety filter (`COMMON`) and without the simulator's step guard.
 """
 
 from __future__ import annotations
@@ -32,6 +33,10 @@ VARIANTS: dict[str, tuple[str, ...]] = {
     "orca": ("planner.name=orca",),
 }
 
+#: Added to every world of every variant: the safety filter under the planner
+#: ([`swarmfield.method.safety`][]), so no variant leans on the simulator.
+COMMON = ("planner.safety={}",)
+
 #: Added to every trap world: bodies, a speed bound above the field planners' median speed
 #: there (about 110 units/s), and the separation of the ``+sep`` variant.
 TRAP_SETTINGS = (
@@ -55,7 +60,7 @@ def _prepare_one(job: tuple[str, int, int, str]) -> Prepared:
     name, data = world_data(world, index, seed)
     sets = [*TRAP_SETTINGS] if world == "traps" else []
     head = {"world": world, "index": index, "seed": seed, "variant": variant}
-    return head, validated(data, [*sets, *VARIANTS[variant]], name)
+    return head, validated(data, [*COMMON, *sets, *VARIANTS[variant]], name)
 
 
 def run_compare(

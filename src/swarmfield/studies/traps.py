@@ -25,11 +25,13 @@ OPENINGS = {"left": 0.0, "down": 90.0, "right": 180.0, "up": 270.0}
 V_OFFSETS = np.array([[0, 0], [1, -1], [1, 1], [2, -2], [2, 2]], dtype=float)
 CENTER = np.array([10.0, 10.0])
 
-#: The scenario settings shared by every trap: paper 4.3's parameters, the step cap and guard.
+#: The scenario settings shared by every trap: paper 4.3's parameters and the step cap, the
+#: paper's method unfiltered (``--set 'planner.safety={}'`` puts the filter under it).
 BASE: dict[str, Any] = {
-    "sim": {"dt": 2e-4, "t_max": 2.0, "tol": 0.01, "max_step": 0.5, "min_clearance": 0.05},
+    "sim": {"dt": 2e-4, "t_max": 2.0, "tol": 0.01, "max_step": 0.5},
     "planner": {
         "name": "dsa-aapf",
+        "safety": None,
         "k_att0": 3,
         "k_rep": 3,
         "rho0": 3,

@@ -40,9 +40,10 @@ from swarmfield.model.sections import Section, validation_message
 BODY = {"radius": 0.2, "v_max": 4.0, "a_max": 8.0}
 #: Settings shared by every family but ``traps``; ``t_max`` is set from the world's length.
 BASE: dict[str, Any] = {
-    "sim": {"dt": 0.01, "tol": 0.05, "min_clearance": 0.05},
+    "sim": {"dt": 0.01, "tol": 0.05},
     "planner": {
         "name": "dsa-aapf",
+        "safety": {},
         "k_att0": 2,
         "k_rep": 20,
         "rho0": 4,

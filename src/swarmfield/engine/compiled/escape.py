@@ -49,7 +49,7 @@ PUSHED, TRAIL_LEN, TRAIL_HEAD, N_EVENTS = range(4)
 #: Columns of ``EV_INT`` and ``EV_REAL``.
 EV_UAV, EV_START, EV_END, EV_OUTCOME, EV_ITERATIONS, EV_ACCEPTED = range(6)
 EV_PHI, EV_PATH, EV_SENSE, EV_TRAP = range(4)
-OUTCOMES = ("unfinished", "escaped", "failed")
+OUTCOMES = ("unfinished", "escaped", "failed", "caught")
 #: Positions in the real settings.
 (STALL_DISTANCE, GOAL_MARGIN, T0, BETA, T_MIN, STEP, MAX_LENGTH, PATH_CLEARANCE, MIN_DISTANCE,
  C, THETA0, MAX_ROTATION) = range(12)  # fmt: skip
@@ -524,7 +524,8 @@ def update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts
             continue
         trap, a_vec = es[VECTORS][TRAP, i], es[VECTORS][A, i]
         if _escaped(X[i], trap, a_vec, goals[i], efp, eip, obs, tmp):
-            _finish(es, k, i, 1)
+            # nearer the trap than a stall's distance, it has not left it: caught
+            _finish(es, k, i, 1 if distance(X[i], trap) >= efp[STALL_DISTANCE] else 3)
         elif (
             stalled[i]  # held against a wall for a window
             or es[REALS][i, TEMPERATURE] < efp[T_MIN]

@@ -47,10 +47,10 @@ from swarmfield.method.fields.separation import COINCIDENT, GOLDEN
 
 #: Positions in ``fp``.
 (K_ATT0, K_REP, RHO0, B, RHO_G, DT, TOL, ALPHA, MAX_STEP, MIN_CLEAR, SEP_RADIUS,
- SEP_GAIN) = range(12)  # fmt: skip
+ SEP_GAIN, STALL_FRACTION, STALL_SHARE) = range(14)  # fmt: skip
 #: Positions in ``ip``.
 (PLANNER, GOAL_ONLY, S_CODE, PHI_CODE, DIRECTION, MAX_STEPS, RECORD_EVERY, STOP_ON_HIT,
- LIMIT_V, LIMIT_A, PARALLEL, CHUNKS, SEPARATION) = range(13)  # fmt: skip
+ LIMIT_V, LIMIT_A, PARALLEL, CHUNKS, SEPARATION, STALL_WINDOW) = range(14)  # fmt: skip
 
 
 @inline
@@ -439,6 +439,22 @@ def limit(v, cap):
         scale = min(1.0, cap / size)
         for a in range(v.shape[0]):
             v[a] = v[a] * scale
+
+
+@inline
+def fly(u, V, i, v_max, a_max, dt, limit_v, limit_a, change):
+    """UAV ``i``'s command ``u[i]`` made the velocity its vehicle flies, in place
+    ([`Vehicle.velocity`][swarmfield.model.vehicle.Vehicle.velocity]): capped at ``v_max[i]``,
+    then at most ``a_max[i] dt`` from the present velocity ``V[i]`` (which the caller
+    updates); ``change`` is scratch for one vector."""
+    if limit_v:
+        limit(u[i], v_max[i])
+    if limit_a:
+        for a in range(u.shape[1]):
+            change[a] = u[i, a] - V[i, a]
+        limit(change, a_max[i] * dt)
+        for a in range(u.shape[1]):
+            u[i, a] = V[i, a] + change[a]
 
 
 @jit

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from swarmfield.engine.compiled import escape as esc
+from swarmfield.engine.compiled import safety as guard
 from swarmfield.engine.compiled.fields import (
     ALPHA,
     CHUNKS,
@@ -51,11 +52,15 @@ from swarmfield.engine.compiled.fields import (
     SEP_GAIN,
     SEP_RADIUS,
     SEPARATION,
+    STALL_FRACTION,
+    STALL_SHARE,
+    STALL_WINDOW,
     STOP_ON_HIT,
     TOL,
     control_row,
     field,
     field_scratch,
+    fly,
     limit,
     near_pairs,
     separation,
@@ -70,7 +75,10 @@ from swarmfield.engine.loop import (
     GUARD_SLACK,
     PROGRESS_STEPS,
     describe_stop,
+    final_slots,
     scene_box,
+    stall_window,
+    stalled_uavs,
 )
 from swarmfield.errors import ScenarioError, missing_extra
 from swarmfield.model.geometry import KIND_ORDER
@@ -95,7 +103,7 @@ PARALLEL_FROM = 256
 #: Chunks of UAVs per thread, so an uneven chunk does not hold the others up.
 CHUNKS_PER_THREAD = 4
 #: Stop codes of the kernel; 0 while running.
-RUNNING, HIT_OBSTACLE, HIT_UAV, GOAL, TIMEOUT, BAD_VELOCITY, BLEW_UP = range(7)
+RUNNING, HIT_OBSTACLE, HIT_UAV, GOAL, TIMEOUT, BAD_VELOCITY, BLEW_UP, STALLED = range(8)
 #: Escape events a run has room for at first (it pauses to make more when it needs them).
 FIRST_EVENT_ROWS = 64
 
@@ -104,8 +112,6 @@ def unsupported(scenario: Scenario) -> str | None:
     """Why the compiled engine cannot run ``scenario``, or ``None`` when it can."""
     if numba is None:
         return "numba is not installed"
-    if scenario.planner.safety is not None:
-        return "planner.safety is not compiled yet"
     other = {type(s).__name__ for s in scenario.world.shapes} - {k.__name__ for k in KIND_ORDER}
     if other:
         return f"obstacles of kind {', '.join(sorted(other))} are not compiled"
@@ -213,12 +219,15 @@ def _control(force, gamma, ip, u):
 @jit
 def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
          V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
-         rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, k_stop):  # fmt: skip
+         rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, k_stop):  # fmt: skip
     """Steps from ``counters[0]`` until a stop or step ``k_stop``; state arrays change in
     place. ``counters``: step, frames kept, obstacle entries, body entries, stop code, two
     details, whether smoothing and bodies have a past, and 1 when the run paused for room
-    for more escape events; ``reals``: smallest clearance, the deviation at the stop; ``mo``:
-    the obstacles' motion ([`swarmfield.engine.compiled.motion.motion_arrays`][]).
+    for more events; ``reals``: smallest clearance, the deviation at the stop; ``mo``:
+    the obstacles' motion ([`swarmfield.engine.compiled.motion.motion_arrays`][]); ``sf``:
+    the safety filter's state ([`swarmfield.engine.compiled.safety.state`][]); ``st``: the
+    stall test's marks, their steps and the distances at the start
+    ([`swarmfield.engine.loop.Stall`][]).
 
     Allocates the scratch of the steps once, then runs them in `_steps`, which
     allocates nothing and so runs without reference counting."""
@@ -230,19 +239,21 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     cell = np.zeros(3, dtype=np.int64)
     tmp = esc.probe(cell, scr[1][0], n, d)
     keep = np.ones(lap[1].shape[0], dtype=np.bool_)
+    sscr = guard.scratch(n, d, max(sf[guard.INTS][guard.KEEP], 1), n_obstacles(obs))
     _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
            V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
-           rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, k_stop, ws, scr, tmp,
-           keep)  # fmt: skip
+           rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, k_stop, ws, scr,
+           tmp, keep, sscr)  # fmt: skip
 
 
 @lean
 def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi,
            path, V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X,
-           rec_u, rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, k_stop, ws, scr,
-           tmp, keep):  # fmt: skip
+           rec_u, rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, k_stop, ws,
+           scr, tmp, keep, sscr):  # fmt: skip
     """The steps of `_run` with its scratch: ``ws`` the per-UAV arrays of a step (and
-    two spare vectors), ``scr`` the field's, ``tmp`` the escape's, ``keep`` the links'."""
+    two spare vectors), ``scr`` the field's, ``tmp`` the escape's, ``keep`` the links',
+    ``sscr`` the safety filter's."""
     n, d = X.shape
     goals, clearance, in_zone, att, rep, resultant, u, others, dX, spare = ws
     cell, buf = tmp[0], tmp[1]
@@ -250,6 +261,8 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
     dt, tol, alpha, max_step, min_clear = fp[DT], fp[TOL], fp[ALPHA], fp[MAX_STEP], fp[MIN_CLEAR]
     max_steps, record_every, stop_on_hit = ip[MAX_STEPS], ip[RECORD_EVERY], ip[STOP_ON_HIT]
     limit_v, limit_a = ip[LIMIT_V], ip[LIMIT_A]
+    window, fraction, share = ip[STALL_WINDOW], fp[STALL_FRACTION], fp[STALL_SHARE]
+    mark, since, start = st
     reach = 0.0
     for i in range(n):
         reach = max(reach, 2.0 * radii[i])
@@ -258,9 +271,12 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
     moving = mo[TIMES].shape[0] > 0
     field_args = (offsets, lap, obs, fp, ip, h, tau)
     restart = es[esc.FLAGS][:, esc.RESTART]
+    safe = sf[guard.INTS][guard.ON] == 1
     while counters[0] < k_stop:
         k = counters[0]
-        if escape and es[esc.COUNTS][esc.N_EVENTS] + n > es[esc.EV_INT].shape[0]:
+        if (escape and es[esc.COUNTS][esc.N_EVENTS] + n > es[esc.EV_INT].shape[0]) or (
+            safe and sf[guard.INTS][guard.N_EVENTS] + n > sf[guard.EVENTS].shape[0]
+        ):
             counters[9] = 1
             return
         targets(X, goal, offsets, es[esc.FLAGS][:, esc.FOLLOWING], es[esc.VECTORS][esc.TRAIL_POINT],
@@ -291,16 +307,13 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
         if escape:
             esc.update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts,
                        field_args, gamma, tmp)  # fmt: skip
+        if safe:
+            guard.step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, sf, sscr)
         for i in range(n):
-            if limit_v:
-                limit(u[i], v_max[i])
+            fly(u, V, i, v_max, a_max, dt, limit_v, limit_a, change)
             if limit_a:
                 for a in range(d):
-                    change[a] = u[i, a] - V[i, a]
-                limit(change, a_max[i] * dt)
-                for a in range(d):
-                    V[i, a] = V[i, a] + change[a]
-                    u[i, a] = V[i, a]
+                    V[i, a] = u[i, a]
         new, pi, pj = 0, -1, -1
         if reach > 0:
             new, pi, pj = _overlaps(X, radii, reach, counters[8] == 1, X_before)
@@ -313,6 +326,7 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
         first_hit = -1
         deviation2 = 0.0
         finite = True
+        away, stuck = False, True
         for i in range(n):
             inside = clearance[i] <= radii[i]
             if inside and not inside_before[i]:
@@ -327,6 +341,19 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
                 s += (X[i, a] - goals[i, a]) ** 2
                 finite = finite and np.isfinite(u[i, a])
             deviation2 = max(deviation2, s)
+            if window >= 0:  # the stall test (Stall.stalled), to the final slot
+                s = 0.0
+                for a in range(d):
+                    s += (X[i, a] - (goal[a] - offsets[i, a])) ** 2
+                gap = np.sqrt(s) - tol
+                if k == 0:
+                    start[i] = max(gap, 0.0)
+                if gap <= fraction * mark[i] or gap <= mark[i] - share * start[i]:
+                    mark[i] = max(gap, 0.0)
+                    since[i] = k
+                if gap > 0:
+                    away = True
+                    stuck = stuck and k - since[i] >= window
         deviation = np.sqrt(deviation2)
         status = RUNNING
         if any_hit and stop_on_hit:
@@ -338,6 +365,8 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
             counters[5], counters[6] = pi, pj
         elif deviation < tol:
             status = GOAL
+        elif away and stuck:
+            status = STALLED
         elif k >= max_steps:
             status = TIMEOUT
         elif not finite:
@@ -434,9 +463,9 @@ class _Run:
         return int(self.counters[4]) == RUNNING
 
 
-#: Where the path lengths, the counters, the reals and the escape state are in the kernel's
-#: argument tuple.
-PATH, COUNTERS, REALS, ESCAPE = 15, 21, 22, 29
+#: Where the path lengths, the counters, the reals, the escape state and the safety filter's
+#: are in the kernel's argument tuple.
+PATH, COUNTERS, REALS, ESCAPE, SAFETY = 15, 21, 22, 29, 34
 
 
 def _prepare(
@@ -469,6 +498,8 @@ def _prepare(
             -1.0 if sim.min_clearance is None else sim.min_clearance,
             0.0 if p.separation is None else p.separation.radius,
             0.0 if p.separation is None else p.separation.gain,
+            0.0 if sim.stall is None else sim.stall.fraction,
+            0.0 if sim.stall is None else sim.stall.share,
         ]
     )
     max_steps = round(sim.t_max / sim.dt)
@@ -488,6 +519,7 @@ def _prepare(
             PARALLEL_FROM if threads else np.iinfo(np.int64).max,
             CHUNKS_PER_THREAD * numba.get_num_threads() if threads else 1,
             int(p.separation is not None),
+            stall_window(scenario),
         ],
         dtype=np.int64,
     )
@@ -507,6 +539,7 @@ def _prepare(
     efp, eip, starts = esc.settings(scenario)
     es = esc.state(scenario, np.random.default_rng(scenario.seed), bool(eip[esc.ON]),
                    FIRST_EVENT_ROWS)  # fmt: skip
+    sf = guard.state(scenario, FIRST_EVENT_ROWS)
     laplacian = (lap.indptr.astype(np.int64), lap.indices.astype(np.int64), lap.data.astype(float))
     args = (
         X, f.goal, f.offsets, laplacian, obs, fp, ip, scenario.gamma,
@@ -515,10 +548,11 @@ def _prepare(
         np.zeros(n) if v_max is None else v_max, np.zeros(n) if a_max is None else a_max,
         lo, hi, path, V, smoothed, inside_before, crossed, X_before, counters, reals,
         rec["k"], rec["X"], rec["u"], rec["force"], rec["goals"], rec["in_zone"], es, efp, eip,
-        starts, motion_arrays(scenario, obs, max_steps),
+        starts, motion_arrays(scenario, obs, max_steps), sf,
+        (np.full(n, np.inf), np.zeros(n, dtype=np.int64), np.zeros(n)),
     )  # fmt: skip
     assert args[PATH] is path and args[COUNTERS] is counters and args[REALS] is reals
-    assert args[ESCAPE] is es
+    assert args[ESCAPE] is es and args[SAFETY] is sf
     return _Run(scenario, args, rec, max_steps)
 
 
@@ -547,6 +581,10 @@ def _result(run: _Run, wall: float) -> Result:
         status, message = describe_stop("bodies", t, k, pair=(int(counters[5]), int(counters[6])))
     elif code == GOAL:
         status, message = describe_stop("goal", t, k)
+    elif code == STALLED:
+        uavs = stalled_uavs(rec["X"][kept - 1], final_slots(scenario), sim.tol)
+        window = stall_window(scenario) * sim.dt
+        status, message = describe_stop("stalled", t, k, uavs=uavs, window=window)
     elif code == TIMEOUT:
         status, message = describe_stop("timeout", t, k, t_max=sim.t_max, deviation=float(reals[1]))
     else:
@@ -568,7 +606,7 @@ def _result(run: _Run, wall: float) -> Result:
         collisions=int(counters[2]),
         uav_collisions=int(counters[3]),
         diverged_step=k if code in (BAD_VELOCITY, BLEW_UP) else None,
-        events=esc.events(run.args[ESCAPE], scenario),
+        events=esc.events(run.args[ESCAPE], scenario) + guard.events(run.args[SAFETY], sim.dt),
         wall_time_s=wall,
         engine="compiled",
     )
@@ -576,16 +614,22 @@ def _result(run: _Run, wall: float) -> Result:
 
 def _advance(run: _Run, stop: int) -> None:
     """Step ``run`` in the kernel to its stop or to step ``stop``, giving it more room for
-    escape events whenever it pauses for it (twice the rows each time)."""
+    escape or safety events whenever it pauses for it (twice the rows each time)."""
+    n = run.scenario.n
     while True:
         _run(*run.args, stop)
         if not run.counters[9]:
             return
         run.counters[9] = 0
         es = list(run.args[ESCAPE])
-        for key in (esc.EV_INT, esc.EV_REAL):
-            es[key] = np.concatenate([es[key], np.zeros_like(es[key])])
-        run.args = (*run.args[:ESCAPE], tuple(es), *run.args[ESCAPE + 1 :])
+        if es[esc.COUNTS][esc.N_EVENTS] + n > es[esc.EV_INT].shape[0]:
+            for key in (esc.EV_INT, esc.EV_REAL):
+                es[key] = np.concatenate([es[key], np.zeros_like(es[key])])
+        sf = run.args[SAFETY]
+        if guard.full(sf, n):
+            sf = guard.grown(sf)
+        run.args = (*run.args[:ESCAPE], tuple(es), *run.args[ESCAPE + 1 : SAFETY], sf,
+                    *run.args[SAFETY + 1 :])  # fmt: skip
 
 
 def _pauses(max_steps: int, progress: bool) -> list[int]:

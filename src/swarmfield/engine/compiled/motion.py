@@ -77,7 +77,7 @@ def motion_arrays(
             points.append(track.points)
             zero[j] = track.position(0.0)
         ptr[j + 1] = ptr[j] + (0 if track is None else track.times.shape[0])
-    steps = step_times(scenario.sim.dt, 1, max_steps)
+    steps = step_times(scenario.sim.dt, 1, max_steps + 1)  # the safety filter reads k + 1
     return (
         steps, motion.velocity[order], ptr, np.concatenate(times), np.vstack(points), zero,
         obs[CIRC].copy(), obs[BOX].copy(), obs[EDGE].copy(),

@@ -42,7 +42,7 @@ KERNEL_SOURCES = (
     "engine/compiled/loop.py", "engine/compiled/shapes.py", "engine/compiled/fields.py",
     "engine/compiled/escape.py", "engine/compiled/motion.py", "engine/loop.py",
     "method/escape.py", "model/geometry.py", "method/fields/_pairs.py", "method/fields/aapf.py",
-    "method/fields/separation.py",
+    "method/fields/separation.py", "engine/compiled/safety.py", "method/safety.py",
 )  # fmt: skip
 
 
@@ -301,10 +301,11 @@ def cell_of(P, i, gridf, c):
 @lean
 def gather(gridi, c, ring, buf):
     """Obstacles of the grid cells at Chebyshev distance ``ring`` from cell ``c`` (``ring``
-    0: the cell itself; -1: the 3^d cells around it), into ``buf``; how many."""
+    0: the cell itself; a negative ``-r``: every cell within ``r``, -1 the 3^d cells around
+    it), into ``buf``; how many."""
     dims = gridi[:STARTS]
     items = STARTS + dims[0] * dims[1] * dims[2] + 1  # where the obstacle indices begin
-    reach = 1 if ring < 0 else ring
+    reach = -ring if ring < 0 else ring
     count = 0
     for x in range(max(c[0] - reach, 0), min(c[0] + reach, dims[0] - 1) + 1):
         for y in range(max(c[1] - reach, 0), min(c[1] + reach, dims[1] - 1) + 1):

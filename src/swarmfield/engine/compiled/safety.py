@@ -1,0 +1,358 @@
+"""The safety filter of [`swarmfield.method.safety`][] (``planner.safety``) for the compiled
+engine, numba-compiled.
+
+The same barriers in the same order as
+[`SafetyFilter.barriers`][swarmfield.method.safety.SafetyFilter.barriers] (each UAV's obstacle
+elements kind by kind, circles, boxes, then every polygon's edges, then its pairs by the other
+UAV's index), the nearest ``max_barriers`` kept as a stable sort keeps them (here by insertion
+while they are found, so nothing is allocated), and the programme itself,
+[`project_into`][swarmfield.method.safety.project_into]: numpy's own functions, compiled as
+they are (numba's ``register_jitable``), so both engines choose the same velocity to the bit.
+
+State that lasts from step to step travels as one tuple ([`state`][]): the reals and integers
+of the section, the velocities the filter returned last, each UAV's infeasible flag and the
+``safety_infeasible`` events (UAV, step).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from swarmfield.engine.compiled.fields import fly, limit, near_pairs
+from swarmfield.engine.compiled.motion import TIMES, _shift
+from swarmfield.engine.compiled.shapes import (
+    BOX,
+    CELL,
+    CIRC,
+    EDGE,
+    GRID_ON,
+    GRIDF,
+    GRIDI,
+    PPTR,
+    R_MAX,
+    box_normal,
+    box_rho,
+    cell_of,
+    centre_gap,
+    circle_normal,
+    edge_gap,
+    gather,
+    inline,
+    jit,
+    lean,
+    n_obstacles,
+    norm,
+    poly_inside,
+    poly_rho,
+    sort_small,
+)
+from swarmfield.method import safety as spec
+
+try:
+    from numba.extending import register_jitable
+except ImportError:  # pragma: no cover - exercised where the extra is absent
+    register_jitable = None
+
+if TYPE_CHECKING:
+    from swarmfield.model.scenario import Scenario
+
+#: Positions in the state tuple: reals, integers, last velocities ``(n, d)``, infeasible
+#: flags ``(n,)``, events ``(rows, 2)`` (UAV, step).
+REALS, INTS, LAST, INFEASIBLE, EVENTS = range(5)
+#: Positions in the reals: ``gamma``, ``margin``, ``brake``, ``reach`` (negative: derived).
+GAMMA, MARGIN, BRAKE, REACH = range(4)
+#: Positions in the integers: on, ``max_barriers``, events so far.
+ON, KEEP, N_EVENTS = range(3)
+
+
+def state(scenario: Scenario, rows: int) -> tuple[np.ndarray, ...]:
+    """The filter's state for ``scenario`` at ``t = 0``, with room for ``rows`` events (off,
+    and one empty event row, without ``planner.safety``)."""
+    spec = scenario.planner.safety
+    n, d = scenario.n, scenario.dim
+    if spec is None:
+        reals = np.zeros(4)
+        ints = np.zeros(3, dtype=np.int64)
+        rows = 1
+    else:
+        reach = -1.0 if spec.reach is None else float(spec.reach)
+        reals = np.array([spec.gamma, spec.margin, spec.brake, reach])
+        ints = np.array([1, spec.max_barriers, 0], dtype=np.int64)
+    return (
+        reals, ints, np.zeros((n, d)), np.zeros(n, dtype=np.bool_),
+        np.zeros((rows, 2), dtype=np.int64),
+    )  # fmt: skip
+
+
+def full(sf: tuple[np.ndarray, ...], n: int) -> bool:
+    """Whether a step of ``n`` UAVs could find no room for its events."""
+    return bool(sf[INTS][ON]) and sf[INTS][N_EVENTS] + n > sf[EVENTS].shape[0]
+
+
+def grown(sf: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """``sf`` with twice the room for events."""
+    ev = sf[EVENTS]
+    return (*sf[:EVENTS], np.concatenate([ev, np.zeros_like(ev)]))
+
+
+def events(sf: tuple[np.ndarray, ...], dt: float) -> list[dict[str, Any]]:
+    """The ``safety_infeasible`` events of a run, as the numpy filter records them."""
+    ev = sf[EVENTS]
+    return [
+        {"kind": "safety_infeasible", "uav": int(ev[r, 0]) + 1, "t": round(int(ev[r, 1]) * dt, 12)}
+        for r in range(int(sf[INTS][N_EVENTS]))
+    ]
+
+
+@jit
+def scratch(n, d, keep, m):
+    """Scratch of [`step`][]: the kept barriers' gaps ``(n, keep)``, rows ``(n, keep, d)``,
+    bounds ``(n, keep)`` and counts ``(n,)``; the obstacles' velocities ``(m, d)``; an
+    obstacle buffer and a grid cell; the filter's vectors ``(4, d)`` (rows named below), the
+    programme's three arrays ([`programme_scratch`][swarmfield.method.safety.programme_scratch])
+    and shifted bounds ``(keep,)``."""
+    return (
+        np.empty((n, keep)), np.empty((n, keep, d)), np.empty((n, keep)),
+        np.zeros(n, dtype=np.int64), np.zeros((max(m, 1), d)),
+        np.zeros(max(m, 1), dtype=np.int64), np.zeros(3, dtype=np.int64), np.zeros((4, d)),
+        np.zeros((5 + d, d)), np.zeros((10, 3)), np.zeros(3, dtype=np.int64), np.zeros(keep),
+    )  # fmt: skip
+
+
+#: Rows of the filter's own vectors (the programme has its own, `spec.programme_scratch`).
+U0, ROW, OUT, GAP = range(4)
+
+# The programme is numpy's own code (written one number at a time for this), compiled into
+# each caller: the same arithmetic, so the same velocity to the bit.
+if register_jitable is not None:
+    for _fn in spec.PROGRAMME:
+        register_jitable(_fn)
+project = lean(spec.project_into)
+
+
+@inline
+def _insert(top_h, top_a, top_b, count, i, keep, h, factor, vec, bound):
+    """Barrier ``factor * vec . u <= bound`` at gap ``h`` into UAV ``i``'s nearest ``keep``,
+    after every kept one with a gap no larger (a stable sort's order)."""
+    c = count[i]
+    pos = c
+    while pos > 0 and top_h[i, pos - 1] > h:
+        pos -= 1
+    if pos >= keep:
+        return
+    last = min(c, keep - 1)
+    for q in range(last, pos, -1):
+        top_h[i, q] = top_h[i, q - 1]
+        top_b[i, q] = top_b[i, q - 1]
+        for a in range(vec.shape[0]):
+            top_a[i, q, a] = top_a[i, q - 1, a]
+    top_h[i, pos] = h
+    top_b[i, pos] = bound
+    for a in range(vec.shape[0]):
+        top_a[i, pos, a] = factor * vec[a]
+    count[i] = min(c + 1, keep)
+
+
+@inline
+def _rate(h, gamma, brake, a):
+    """``beta(h)`` ([`SafetyFilter._rate`][swarmfield.method.safety.SafetyFilter._rate]);
+    ``a`` negative without ``a_max``."""
+    rate = gamma * h
+    if a >= 0:
+        rate = min(rate, np.sqrt(2.0 * brake * a * max(h, 0.0)))
+    return rate
+
+
+@inline
+def _dot_v(normal, v_obs, j):
+    """``normal . v_obs[j]``, summed in axis order."""
+    s = 0.0
+    for a in range(normal.shape[0]):
+        s += normal[a] * v_obs[j, a]
+    return s
+
+
+@lean
+def _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf, cell, normal):
+    """UAV ``i``'s obstacle barriers (every element within ``reach``) into ``top``."""
+    top_h, top_a, top_b, count = top
+    gamma, margin, brake = sr[GAMMA], sr[MARGIN], sr[BRAKE]
+    keep = top_h.shape[1]
+    a_i = a_max[i] if limit_a else -1.0
+    circ, box, edge, ptr = obs[CIRC], obs[BOX], obs[EDGE], obs[PPTR]
+    gridf, gridi = obs[GRIDF], obs[GRIDI]
+    mc, mb = circ.shape[0], box.shape[1]
+    outside = True
+    if gridf[GRID_ON] != 0.0:
+        cell[:] = 0
+        cell_of(X, i, gridf, cell)
+        outside = False
+        for a in range(3):
+            outside = outside or cell[a] < 0 or cell[a] >= gridi[a]
+    if outside:
+        found = mc + mb
+        for j in range(found):
+            buf[j] = j
+    else:  # the cells whose obstacles' centres can be within reach plus the largest radius
+        rings = int((reach + gridf[R_MAX]) / gridf[CELL]) + 1
+        found = gather(gridi, cell, -rings, buf)
+        sort_small(buf, found)
+    for e in range(found):
+        j = buf[e]
+        if j < mc:
+            rho = centre_gap(X, i, circ, j) - circ[j, X.shape[1]]
+            if not rho < reach:
+                continue
+            circle_normal(X, i, circ, j, centre_gap(X, i, circ, j), normal)
+        else:
+            rho = box_rho(X, i, box, j - mc)
+            if not rho < reach:
+                continue
+            box_normal(X, i, box, j - mc, normal)
+        h = rho - radii[i] - margin
+        bound = _rate(h, gamma, brake, a_i) - _dot_v(normal, v_obs, j)
+        _insert(top_h, top_a, top_b, count, i, keep, h, -1.0, normal, bound)
+    for p in range(ptr.shape[0] - 1):
+        if not poly_rho(X, i, edge, ptr, p) < reach:
+            continue
+        sign = -1.0 if poly_inside(X, i, edge, ptr, p) else 1.0
+        for e in range(ptr[p], ptr[p + 1]):
+            d2, g0, g1 = edge_gap(X, i, edge, e)
+            if not d2 < reach * reach:
+                continue
+            dist = np.sqrt(d2)
+            normal[0] = sign * (g0 / dist) if dist > 0 else 0.0
+            normal[1] = sign * (g1 / dist) if dist > 0 else 0.0
+            h = sign * dist - radii[i] - margin
+            bound = _rate(h, gamma, brake, a_i) - _dot_v(normal, v_obs, mc + mb + p)
+            _insert(top_h, top_a, top_b, count, i, keep, h, -1.0, normal, bound)
+
+
+@jit
+def _pair_rows(X, reach, radii, a_max, limit_a, sr, V, top, gap):
+    """Every pair's two halves within ``reach``
+    ([`SafetyFilter.barriers`][swarmfield.method.safety.SafetyFilter.barriers]) into
+    ``top``, the pairs in lexicographic order."""
+    top_h, top_a, top_b, count = top
+    gamma, margin, brake = sr[GAMMA], sr[MARGIN], sr[BRAKE]
+    keep = top_h.shape[1]
+    d = X.shape[1]
+    first, second = near_pairs(X, reach)
+    for c in range(first.shape[0]):
+        i, j = first[c], second[c]
+        for a in range(d):
+            gap[a] = X[i, a] - X[j, a]
+        rho = norm(gap)
+        if not rho > 0:  # a coincident pair has no direction to part along
+            continue
+        D = radii[i] + radii[j] + margin
+        rate = gamma * (rho * rho - D * D)
+        if limit_a:
+            stop = np.sqrt(2 * brake * (a_max[i] + a_max[j]) * max(rho - D, 0))
+            rate = min(rate, 2 * rho * stop)
+        rel, own_i, own_j = 0.0, 0.0, 0.0
+        for a in range(d):
+            rel += gap[a] * (V[i, a] - V[j, a])
+            own_i += gap[a] * V[i, a]
+            own_j += gap[a] * V[j, a]
+        closing = -2.0 * rel
+        half = (rate - closing) / 2.0
+        surface = rho - D
+        _insert(top_h, top_a, top_b, count, i, keep, surface, -2.0, gap, -2.0 * own_i + half)
+        _insert(top_h, top_a, top_b, count, j, keep, surface, 2.0, gap, 2.0 * own_j + half)
+
+
+@lean
+def _reach(u0, sr, v_max, a_max, radii, limit_v, limit_a, speed):
+    """How far a barrier can be and still bind
+    ([`SafetyFilter._reach`][swarmfield.method.safety.SafetyFilter._reach])."""
+    if sr[REACH] >= 0:
+        return sr[REACH]
+    n = u0.shape[0]
+    own = 0.0
+    for i in range(n):
+        own = max(own, v_max[i] if limit_v else norm(u0[i]))
+    if not limit_v:
+        own = 2.0 * own
+    a_min, r_max = np.inf, 0.0
+    for i in range(n):
+        a_min = min(a_min, a_max[i])
+        r_max = max(r_max, radii[i])
+    gap = 0.0
+    for pair in range(2):
+        closing = own + speed if pair == 0 else 2.0 * own
+        gap = max(gap, closing / sr[GAMMA])
+        if limit_a:
+            decel = (1.0 + pair) * sr[BRAKE] * a_min
+            gap = max(gap, closing * closing / (2.0 * decel))
+    return gap + sr[MARGIN] + 2.0 * r_max
+
+
+@jit
+def step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, sf, scr):
+    """Filter the planner's velocities ``u`` ``(n, d)`` at step ``k`` in place
+    ([`SafetyFilter.filter`][swarmfield.method.safety.SafetyFilter.filter]): the safe
+    velocity nearest each, braking where none exists (an event at the start of each such
+    stretch)."""
+    n, d = X.shape
+    sr, si, V, infeasible, ev = sf
+    top = (scr[0], scr[1], scr[2], scr[3])
+    v_obs, buf, cell, own = scr[4], scr[5], scr[6], scr[7]
+    vw, sq, rows, sub_b = scr[8], scr[9], scr[10], scr[11]
+    top_a, top_b, count = scr[1], scr[2], scr[3]
+    m = n_obstacles(obs)
+    speed = 0.0
+    if mo[TIMES].shape[0] > 0:
+        t0, t1 = mo[TIMES][k], mo[TIMES][k + 1]
+        for j in range(m):
+            for a in range(d):
+                v_obs[j, a] = (_shift(mo, j, a, t1) - _shift(mo, j, a, t0)) / dt
+            speed = max(speed, norm(v_obs[j]))
+    else:
+        v_obs[:] = 0.0
+    reach = _reach(u, sr, v_max, a_max, radii, limit_v, limit_a, speed)
+    count[:] = 0
+    normal = own[ROW]
+    if m > 0:
+        for i in range(n):
+            _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf, cell,
+                           normal)  # fmt: skip
+    if n >= 2 and reach > 0:
+        _pair_rows(X, reach, radii, a_max, limit_a, sr, V, top, own[GAP])
+    u0, out = own[U0], own[OUT]
+    for i in range(n):
+        if limit_v:
+            limit(u[i], v_max[i])
+        for a in range(d):
+            u0[a] = u[i, a]
+        kept = count[i]
+        if limit_a:
+            for a in range(d):
+                out[a] = u0[a] - V[i, a]
+            limit(out, a_max[i] * dt)
+            for a in range(d):
+                u0[a] = V[i, a] + out[a] - V[i, a]  # nominal - V, as numpy computes it
+            for r in range(kept):
+                s = 0.0
+                for a in range(d):
+                    s += top_a[i, r, a] * V[i, a]
+                sub_b[r] = top_b[i, r] - s
+            ok = project(u0, top_a[i], sub_b, kept, a_max[i] * dt, vw, sq, rows, out)
+            for a in range(d):
+                u[i, a] = V[i, a] + out[a] if ok else 0.0
+        else:
+            cap = v_max[i] if limit_v else np.inf
+            ok = project(u0, top_a[i], top_b[i], kept, cap, vw, sq, rows, out)
+            for a in range(d):
+                u[i, a] = out[a]
+        if not ok and not infeasible[i]:
+            row = si[N_EVENTS]
+            ev[row, 0], ev[row, 1] = i, k
+            si[N_EVENTS] = row + 1
+        infeasible[i] = not ok
+    for i in range(n):  # what the vehicle flies for the command, as numpy's filter returns it
+        fly(u, V, i, v_max, a_max, dt, limit_v, limit_a, out)
+        for a in range(d):
+            V[i, a] = u[i, a]

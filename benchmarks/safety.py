@@ -19,6 +19,7 @@ import concurrent.futures
 import time
 
 from swarmfield import scenario_from_dict, simulate
+from swarmfield.errors import ScenarioError
 from swarmfield.model.scenario import set_values
 from swarmfield.studies.worlds import generate
 
@@ -40,11 +41,16 @@ def run(job: tuple[str, int, int, bool]) -> dict:
     family, params, sets = WORLDS[label]
     data = generate(family, seed, index, params)
     values = [*sets, ("sim.collision", "record"), ("planner.safety", {} if safe else None)]
-    r = simulate(scenario_from_dict(set_values(data, values)))
+    try:
+        scenario = scenario_from_dict(set_values(data, values))
+    except ScenarioError:  # e.g. a trap world whose start lies within a body of a wall
+        return {"label": label, "safe": safe, "refused": True}
+    r = simulate(scenario)
     escapes = [e for e in r.events if e["kind"] == "escape"]
     return {
         "label": label,
         "safe": safe,
+        "refused": False,
         "reached": r.reached,
         "hit": r.collisions > 0,
         "overlap": r.uav_collisions > 0,
@@ -76,6 +82,8 @@ def main() -> None:
     for lab in labels:
         for safe in (False, True):
             mine = [r for r in rows if r["label"] == lab and r["safe"] == safe]
+            refused = sum(r["refused"] for r in mine)
+            mine = [r for r in mine if not r["refused"]]
             walls = sorted(r["wall"] for r in mine)
             escapes = f"{sum(r['escapes'] for r in mine)} ({sum(r['failed'] for r in mine)})"
             print(
@@ -84,6 +92,7 @@ def main() -> None:
                 f"{sum(r['hit'] for r in mine):>4} {sum(r['overlap'] for r in mine):>7} "
                 f"{sum(r['stalled'] for r in mine):>7} {sum(r['infeasible'] for r in mine):>10} "
                 f"{escapes:>16} {walls[len(walls) // 2]:>13.2f}"
+                + (f"  ({refused} refused)" if refused else "")
             )
 
 

@@ -21,8 +21,9 @@ Prints, all measured in this run on this machine:
    included. ORCA flies the same worlds with the circles as
    32-gon RVO2 obstacles, up to n x m = 1e6 and for two steps;
 5. the safety filter's cost in the compiled step (``--safety`` prints only this): microseconds
-   per step with ``planner.safety: {}`` against without, at n = 5 (4.1 Group 1) and at
-   n = m = 1,000 (the throughput world, 200 steps), and their ratio.
+   per step with ``planner.safety: {}`` against without, at n = 5 (a forest world with the
+   family's bodies and limits) and at n = m = 1,000 (the throughput world, 200 steps), and
+   their ratio.
 
 Each figure is a median over ``--repeats`` runs; compare figures of one run of this script.
 """
@@ -238,18 +239,23 @@ def moving(count: int, repeats: int) -> None:
 def safety_cost(repeats: int) -> None:
     """The compiled step with the safety filter against without, at n = 5 and n = m = 1,000."""
     from swarmfield.engine.simulate import simulate
-    from swarmfield.model.scenario import load_scenario, scenario_from_dict
+    from swarmfield.model.scenario import scenario_from_dict
+    from swarmfield.studies.worlds import generate
 
     def big(safety: str):
         data = world(1000, 1000, 200)
         data["planner"]["safety"] = {} if safety == "{}" else None
         return scenario_from_dict(data)
 
-    def paper(safety: str):
-        return load_scenario(SCENARIOS / "paper-4.1-group1.yaml", [f"planner.safety={safety}"])
+    def forest(safety: str):
+        data = generate("forest", 0, 0)  # five UAVs in a V, bodies, 4 m/s, 8 m/s^2
+        data["planner"]["safety"] = {} if safety == "{}" else None
+        data["sim"]["collision"] = "record"
+        return scenario_from_dict(data)
 
     print("\nthe safety filter in the compiled step (median us/step, filter on / off):")
-    cases = {"n = 5 (4.1 Group 1, dt = 5e-4)": paper, "n = m = 1,000 (200 steps)": big}
+    cases = {"n = 5 (forest world 0 of seed 0, to its stop)": forest,
+             "n = m = 1,000 (200 steps)": big}  # fmt: skip
     for label, make in cases.items():
         per_step = {}
         for safety in ("{}", "null"):

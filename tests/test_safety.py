@@ -264,3 +264,22 @@ def test_with_a_max_the_filter_chooses_a_velocity_the_vehicle_can_fly_and_spends
         if 1.0 - X[0, 0] - 0.2 < 0.05:
             break
     assert 1.0 - X[0, 0] - 0.2 < 0.05
+
+
+def test_no_shipped_scenario_leans_on_the_guard_and_the_papers_fly_unfiltered():
+    """The step guard is off in every shipped scenario and world family; the paper's files pin
+    the filter off, the families and compare turn it on."""
+    from conftest import SCENARIOS
+    from swarmfield.model.scenario import load_scenario
+    from swarmfield.studies import compare, traps, worlds
+
+    for path in sorted(SCENARIOS.glob("*.yaml")):
+        sc = load_scenario(path)
+        assert sc.sim.min_clearance is None, path.name
+        if path.name.startswith("paper-"):
+            assert sc.planner.safety is None, path.name
+    for family in ("forest", "forest3d", "corridor", "polygons", "moving"):
+        data = worlds.generate(family, 0, 0)
+        assert "min_clearance" not in data["sim"] and data["planner"]["safety"] == {}
+    assert "min_clearance" not in traps.BASE["sim"] and traps.BASE["planner"]["safety"] is None
+    assert "planner.safety={}" in compare.COMMON

@@ -115,7 +115,21 @@ def _solve(G: np.ndarray, R: np.ndarray, s: int, cols: int) -> float:
     return det
 
 
-def _feasible(
+def slack_scale(u0: np.ndarray, b: np.ndarray, k: int, v_max: float) -> float:
+    """The size the feasibility slack is relative to: 1 plus the largest bound, the largest
+    component of ``u0`` and the speed bound."""
+    most_b, most_u = 0.0, 0.0
+    for r in range(k):
+        most_b = max(most_b, abs(b[r]))
+    for a in range(u0.shape[0]):
+        most_u = max(most_u, abs(u0[a]))
+    scale = 1.0 + most_b + most_u
+    if np.isfinite(v_max):
+        scale += v_max
+    return scale
+
+
+def feasible(
     u: np.ndarray, A: np.ndarray, b: np.ndarray, k: int, v_max: float, scale: float
 ) -> bool:
     """``A[:k] u <= b[:k]`` and ``|u| <= v_max``, each within a relative `FEASIBLE_SLACK`."""
@@ -140,7 +154,7 @@ def _try(
     cost = 0.0
     for a in range(u.shape[0]):
         cost += (u[a] - u0[a]) * (u[a] - u0[a])
-    if cost < best_cost and _feasible(u, A, b, k, v_max, scale):
+    if cost < best_cost and feasible(u, A, b, k, v_max, scale):
         for a in range(u.shape[0]):
             best[a] = u[a]
         return cost
@@ -251,15 +265,8 @@ def project_into(
     """[`project`][] on the first ``k`` rows of ``A`` and ``b`` with the scratch of
     [`programme_scratch`][], the velocity into ``out``; whether one exists."""
     d = u0.shape[0]
-    most_b, most_u = 0.0, 0.0
-    for r in range(k):
-        most_b = max(most_b, abs(b[r]))
-    for a in range(d):
-        most_u = max(most_u, abs(u0[a]))
-    scale = 1.0 + most_b + most_u
-    if np.isfinite(v_max):
-        scale += v_max
-    if _feasible(u0, A, b, k, v_max, scale):
+    scale = slack_scale(u0, b, k, v_max)
+    if feasible(u0, A, b, k, v_max, scale):
         for a in range(d):
             out[a] = u0[a]
         return True
@@ -286,7 +293,7 @@ def project_into(
 
 
 #: The functions of the programme, which the compiled engine compiles as they are.
-PROGRAMME = (_norm, _solve, _feasible, _try, _along, _subset, project_into)
+PROGRAMME = (_norm, slack_scale, feasible, _solve, _try, _along, _subset, project_into)
 
 
 def project(

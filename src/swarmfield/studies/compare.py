@@ -38,11 +38,14 @@ VARIANTS: dict[str, tuple[str, ...]] = {
 COMMON = ("planner.safety={}",)
 
 #: Added to every trap world: bodies, a speed bound above the field planners' median speed
-#: there (about 110 units/s), and the separation of the ``+sep`` variant.
+#: there (about 110 units/s), the separation of the ``+sep`` variant, and a barrier rate for
+#: the paper's scale, where a run lasts a fraction of a second (the default 5 per second,
+#: meant for metres and seconds, holds every UAV back there: docs/safety.md).
 TRAP_SETTINGS = (
     "uavs.radius=0.15",
     "uavs.v_max=200",
     "planner.separation={radius: 0.4, gain: 2}",
+    "planner.safety={gamma: 100}",
 )
 
 

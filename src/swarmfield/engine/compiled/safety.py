@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from swarmfield.engine.compiled.fields import fly, limit, near_pairs
+from swarmfield.engine.compiled.fields import fly, limit
 from swarmfield.engine.compiled.motion import TIMES, _shift
 from swarmfield.engine.compiled.shapes import (
     BOX,
@@ -111,13 +111,18 @@ def scratch(n, d, keep, m):
     """Scratch of [`step`][]: the kept barriers' gaps ``(n, keep)``, rows ``(n, keep, d)``,
     bounds ``(n, keep)`` and counts ``(n,)``; the obstacles' velocities ``(m, d)``; an
     obstacle buffer and a grid cell; the filter's vectors ``(4, d)`` (rows named below), the
-    programme's three arrays ([`programme_scratch`][swarmfield.method.safety.programme_scratch])
-    and shifted bounds ``(keep,)``."""
+    programme's three arrays ([`programme_scratch`][swarmfield.method.safety.programme_scratch]),
+    shifted bounds ``(keep,)``, the UAVs' grid ([`_bin`][]) and a UAV buffer ``(n,)``."""
+    bins = (
+        np.zeros(4), np.ones(3, dtype=np.int64), np.zeros(n, dtype=np.int64),
+        np.zeros(n, dtype=np.int64), np.zeros(max(64, 4 * n) + 1, dtype=np.int64),
+    )  # fmt: skip
     return (
         np.empty((n, keep)), np.empty((n, keep, d)), np.empty((n, keep)),
         np.zeros(n, dtype=np.int64), np.zeros((max(m, 1), d)),
         np.zeros(max(m, 1), dtype=np.int64), np.zeros(3, dtype=np.int64), np.zeros((4, d)),
         np.zeros((5 + d, d)), np.zeros((10, 3)), np.zeros(3, dtype=np.int64), np.zeros(keep),
+        bins, np.zeros(n, dtype=np.int64),
     )  # fmt: skip
 
 
@@ -130,6 +135,7 @@ if register_jitable is not None:
     for _fn in spec.PROGRAMME:
         register_jitable(_fn)
 project = lean(spec.project_into)
+_feasible, _slack_scale = inline(spec.feasible), inline(spec.slack_scale)
 
 
 @inline
@@ -174,7 +180,7 @@ def _dot_v(normal, v_obs, j):
     return s
 
 
-@lean
+@inline
 def _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf, cell, normal):
     """UAV ``i``'s obstacle barriers (every element within ``reach``) into ``top``."""
     top_h, top_a, top_b, count = top
@@ -198,18 +204,26 @@ def _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf,
     else:  # the cells whose obstacles' centres can be within reach plus the largest radius
         rings = int((reach + gridf[R_MAX]) / gridf[CELL]) + 1
         found = gather(gridi, cell, -rings, buf)
-        sort_small(buf, found)
+    kept = 0  # those within reach, then in the order numpy visits them
     for e in range(found):
+        j = buf[e]
+        rho = (
+            centre_gap(X, i, circ, j) - circ[j, X.shape[1]]
+            if j < mc
+            else box_rho(X, i, box, j - mc)
+        )
+        if rho < reach:
+            buf[kept] = j
+            kept += 1
+    if not outside:
+        sort_small(buf, kept)
+    for e in range(kept):
         j = buf[e]
         if j < mc:
             rho = centre_gap(X, i, circ, j) - circ[j, X.shape[1]]
-            if not rho < reach:
-                continue
             circle_normal(X, i, circ, j, centre_gap(X, i, circ, j), normal)
         else:
             rho = box_rho(X, i, box, j - mc)
-            if not rho < reach:
-                continue
             box_normal(X, i, box, j - mc, normal)
         h = rho - radii[i] - margin
         bound = _rate(h, gamma, brake, a_i) - _dot_v(normal, v_obs, j)
@@ -230,38 +244,124 @@ def _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf,
             _insert(top_h, top_a, top_b, count, i, keep, h, -1.0, normal, bound)
 
 
-@jit
-def _pair_rows(X, reach, radii, a_max, limit_a, sr, V, top, gap):
-    """Every pair's two halves within ``reach``
+@inline
+def _bin(X, reach, bins):
+    """The UAVs binned in a grid of cells at least ``reach`` wide over their bounding box
+    (rebuilt each step; wider cells where more than the room for cells would be needed),
+    as a counting sort: ``bins`` holds the origin and cell width, the cells per axis, each
+    UAV's cell, the UAVs by cell (by index within one) and each cell's first."""
+    bf, bi, key, order, starts = bins
+    n, d = X.shape
+    for a in range(3):
+        bf[a], bi[a] = 0.0, 1
+    for a in range(d):
+        lo = np.inf
+        for i in range(n):
+            lo = min(lo, X[i, a])
+        bf[a] = lo
+    size = reach
+    while True:
+        cells = 1
+        for a in range(d):
+            hi = -np.inf
+            for i in range(n):
+                hi = max(hi, X[i, a])
+            bi[a] = np.int64((hi - bf[a]) / size) + 1
+            cells *= bi[a]
+        if cells < starts.shape[0]:
+            break
+        size *= 2.0
+    bf[3] = size
+    starts[: cells + 1] = 0
+    for i in range(n):
+        c = 0
+        for a in range(3):
+            c = c * bi[a] + (np.int64((X[i, a] - bf[a]) / size) if a < d else 0)
+        key[i] = c
+        starts[c + 1] += 1
+    for c in range(cells):
+        starts[c + 1] += starts[c]
+    for i in range(n):  # ascending i, so each cell's UAVs stay in index order
+        order[starts[key[i]]] = i
+        starts[key[i]] += 1
+    for c in range(cells, 0, -1):
+        starts[c] = starts[c - 1]
+    starts[0] = 0
+
+
+@inline
+def _neighbours(X, i, reach, bins, out):
+    """The UAVs other than ``i`` whose centres are at most ``reach`` from it (as
+    [`pairs_within`][swarmfield.model.bodies.pairs_within]), ascending, into ``out``; how
+    many."""
+    bf, bi, _, order, starts = bins
+    d = X.shape[1]
+    found = 0
+    c0 = np.int64((X[i, 0] - bf[0]) / bf[3])
+    c1 = np.int64((X[i, 1] - bf[1]) / bf[3])
+    c2 = np.int64((X[i, 2] - bf[2]) / bf[3]) if d > 2 else 0
+    for x in range(max(c0 - 1, 0), min(c0 + 1, bi[0] - 1) + 1):
+        for y in range(max(c1 - 1, 0), min(c1 + 1, bi[1] - 1) + 1):
+            for z in range(max(c2 - 1, 0), min(c2 + 1, bi[2] - 1) + 1):
+                cell = (x * bi[1] + y) * bi[2] + z
+                for e in range(starts[cell], starts[cell + 1]):
+                    j = order[e]
+                    if j == i:
+                        continue
+                    dist2 = 0.0
+                    for a in range(d):
+                        dist2 += (X[j, a] - X[i, a]) ** 2
+                    if dist2 <= reach * reach:
+                        out[found] = j
+                        found += 1
+    sort_small(out, found)
+    return found
+
+
+@inline
+def _pair_rows(X, reach, radii, a_max, limit_a, sr, V, top, gap, bins, near):
+    """Each UAV's halves of its pairs within ``reach``
     ([`SafetyFilter.barriers`][swarmfield.method.safety.SafetyFilter.barriers]) into
-    ``top``, the pairs in lexicographic order."""
+    ``top``, by the other UAV's index (as numpy meets them in the pairs' lexicographic
+    order); a pair's figures are computed from its lower index, as numpy computes them."""
     top_h, top_a, top_b, count = top
     gamma, margin, brake = sr[GAMMA], sr[MARGIN], sr[BRAKE]
     keep = top_h.shape[1]
     d = X.shape[1]
-    first, second = near_pairs(X, reach)
-    for c in range(first.shape[0]):
-        i, j = first[c], second[c]
-        for a in range(d):
-            gap[a] = X[i, a] - X[j, a]
-        rho = norm(gap)
-        if not rho > 0:  # a coincident pair has no direction to part along
-            continue
-        D = radii[i] + radii[j] + margin
-        rate = gamma * (rho * rho - D * D)
-        if limit_a:
-            stop = np.sqrt(2 * brake * (a_max[i] + a_max[j]) * max(rho - D, 0))
-            rate = min(rate, 2 * rho * stop)
-        rel, own_i, own_j = 0.0, 0.0, 0.0
-        for a in range(d):
-            rel += gap[a] * (V[i, a] - V[j, a])
-            own_i += gap[a] * V[i, a]
-            own_j += gap[a] * V[j, a]
-        closing = -2.0 * rel
-        half = (rate - closing) / 2.0
-        surface = rho - D
-        _insert(top_h, top_a, top_b, count, i, keep, surface, -2.0, gap, -2.0 * own_i + half)
-        _insert(top_h, top_a, top_b, count, j, keep, surface, 2.0, gap, 2.0 * own_j + half)
+    _bin(X, reach, bins)
+    for me in range(X.shape[0]):
+        for e in range(_neighbours(X, me, reach, bins, near)):
+            i, j = min(me, near[e]), max(me, near[e])
+            for a in range(d):
+                gap[a] = X[i, a] - X[j, a]
+            rho = norm(gap)
+            if not rho > 0:  # a coincident pair has no direction to part along
+                continue
+            D = radii[i] + radii[j] + margin
+            rate = gamma * (rho * rho - D * D)
+            if limit_a:
+                stop = np.sqrt(2 * brake * (a_max[i] + a_max[j]) * max(rho - D, 0))
+                rate = min(rate, 2 * rho * stop)
+            rel, own = 0.0, 0.0
+            for a in range(d):
+                rel += gap[a] * (V[i, a] - V[j, a])
+                own += gap[a] * V[me, a]
+            closing = -2.0 * rel
+            half = (rate - closing) / 2.0
+            factor = -2.0 if me == i else 2.0
+            _insert(top_h, top_a, top_b, count, me, keep, rho - D, factor, gap,
+                    factor * own + half)  # fmt: skip
+
+
+@inline
+def _project(u0, A, b, k, v_max, vw, sq, rows, out):
+    """[`project_into`][swarmfield.method.safety.project_into]: most velocities are already
+    safe, which is tested here, without the call."""
+    if _feasible(u0, A, b, k, v_max, _slack_scale(u0, b, k, v_max)):
+        for a in range(u0.shape[0]):
+            out[a] = u0[a]
+        return True
+    return project(u0, A, b, k, v_max, vw, sq, rows, out)
 
 
 @lean
@@ -290,7 +390,7 @@ def _reach(u0, sr, v_max, a_max, radii, limit_v, limit_a, speed):
     return gap + sr[MARGIN] + 2.0 * r_max
 
 
-@jit
+@lean
 def step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, sf, scr):
     """Filter the planner's velocities ``u`` ``(n, d)`` at step ``k`` in place
     ([`SafetyFilter.filter`][swarmfield.method.safety.SafetyFilter.filter]): the safe
@@ -320,7 +420,7 @@ def step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, sf, scr):
             _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf, cell,
                            normal)  # fmt: skip
     if n >= 2 and reach > 0:
-        _pair_rows(X, reach, radii, a_max, limit_a, sr, V, top, own[GAP])
+        _pair_rows(X, reach, radii, a_max, limit_a, sr, V, top, own[GAP], scr[12], scr[13])
     u0, out = own[U0], own[OUT]
     for i in range(n):
         if limit_v:
@@ -339,12 +439,12 @@ def step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, sf, scr):
                 for a in range(d):
                     s += top_a[i, r, a] * V[i, a]
                 sub_b[r] = top_b[i, r] - s
-            ok = project(u0, top_a[i], sub_b, kept, a_max[i] * dt, vw, sq, rows, out)
+            ok = _project(u0, top_a[i], sub_b, kept, a_max[i] * dt, vw, sq, rows, out)
             for a in range(d):
                 u[i, a] = V[i, a] + out[a] if ok else 0.0
         else:
             cap = v_max[i] if limit_v else np.inf
-            ok = project(u0, top_a[i], top_b[i], kept, cap, vw, sq, rows, out)
+            ok = _project(u0, top_a[i], top_b[i], kept, cap, vw, sq, rows, out)
             for a in range(d):
                 u[i, a] = out[a]
         if not ok and not infeasible[i]:

@@ -14,6 +14,7 @@ nav:
   - Reproducing the paper: reproduction.md
   - Benchmarks: benchmarks.md
   - The safety filter: safety.md
+  - Guidance through clutter: guidance.md
   - Architecture: architecture.md
   - The paper's equations: equations.md
   - Escaping traps: escape.md

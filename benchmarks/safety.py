@@ -6,10 +6,11 @@
 Flies world ``0 .. worlds-1`` of ``seed`` of each family (its defaults; ``forest`` at densities
 2, 4 and 5; trap worlds with bodies of radius 0.15) twice, with the simulator's step guard off
 (its default): without a filter and with ``planner.safety: {}``, collisions recorded rather
-than stopping the run. Prints, per family and setting, how many runs reached the goal, how many
-touched an obstacle, how many had two bodies overlap, how many stalled, the runs whose filter
-found no safe velocity at some step, and the escapes and failed escapes. Runs the compiled
-engine where numba is installed, on ``--jobs`` processes.
+than stopping the run, guidance off and the ``componentwise`` controller (`PINNED`). Prints,
+per family and setting, how many runs reached the goal, how many touched an obstacle, how many
+had two bodies overlap, how many stalled, the runs whose filter found no safe velocity at some
+step, and the escapes and failed escapes. Runs the compiled engine where numba is installed, on
+``--jobs`` processes.
 """
 
 from __future__ import annotations
@@ -36,11 +37,17 @@ WORLDS: dict[str, tuple[str, dict, list]] = {
 }
 
 
+#: The filter is measured under the planners it was built for: no guidance and the
+#: ``componentwise`` controller (the families' defaults before guidance; see
+#: ``benchmarks/guidance.py`` for the defaults of today).
+PINNED = [("planner.guidance", None), ("planner.controller.mode", "componentwise")]
+
+
 def run(job: tuple[str, int, int, bool]) -> dict:
     label, seed, index, safe = job
     family, params, sets = WORLDS[label]
     data = generate(family, seed, index, params)
-    values = [*sets, ("sim.collision", "record"), ("planner.safety", {} if safe else None)]
+    values = [*sets, *PINNED, ("sim.collision", "record"), ("planner.safety", {} if safe else None)]
     try:
         scenario = scenario_from_dict(set_values(data, values))
     except ScenarioError:  # e.g. a trap world whose start lies within a body of a wall

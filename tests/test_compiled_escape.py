@@ -18,16 +18,20 @@ from test_compiled import _identical, assert_same_run
 
 
 def assert_same_events(fast, spec):
-    """Both engines record the same escapes: every key, times and counts exactly, the
-    real-valued ones to 1e-9."""
+    """Both engines record the same events: every key, times and counts exactly, the
+    real-valued ones (an escape's path, turn and trap, a route's length) to 1e-9."""
+    reals = {"escape": ("path", "start_turn", "trap"), "route": ("length",)}
     assert len(fast.events) == len(spec.events)
     for a, b in zip(fast.events, spec.events, strict=True):
         assert a.keys() == b.keys()
-        for key in ("path", "start_turn"):
-            assert a[key] == pytest.approx(b[key], abs=1e-9)
-        np.testing.assert_allclose(a["trap"], b["trap"], rtol=0, atol=1e-9)
-        assert {k: v for k, v in a.items() if k not in ("path", "start_turn", "trap")} == {
-            k: v for k, v in b.items() if k not in ("path", "start_turn", "trap")
+        real = reals.get(a["kind"], ())
+        for key in real:
+            if a[key] is None or b[key] is None:
+                assert a[key] is b[key] is None
+            else:
+                np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-9)
+        assert {k: v for k, v in a.items() if k not in real} == {
+            k: v for k, v in b.items() if k not in real
         }
 
 

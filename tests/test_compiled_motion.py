@@ -120,8 +120,11 @@ def test_runs_among_moving_obstacles_equal_the_numpy_runs(planner, guard):
 @pytest.mark.parametrize("index", range(3))
 @pytest.mark.parametrize("planner", ["sa-apf", "dsa-aapf"])
 def test_generated_moving_worlds_run_the_same(planner, index):
+    """The family's moving worlds, whole runs, without the safety filter, whose 1-ulp
+    differences grow past 1e-9 over a run this long (its own tests: test_compiled_safety)."""
     data = generate("moving", 0, index)
     data["planner"]["name"] = planner
+    data["planner"]["safety"] = None
     assert_same_escape_run(scenario_from_dict(data))
 
 

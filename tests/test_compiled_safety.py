@@ -144,8 +144,10 @@ def test_a_stall_stops_both_engines_alike():
 
 def test_an_escape_that_does_not_leave_its_trap_is_caught_in_both_engines():
     """A forest world whose escapes end (the way to the target clear) a few centimetres from
-    where they began: ``caught``, counted as failures, alike in both engines."""
-    data = _world("forest", 13, 7, sim__t_max=12.0)
+    where they began: ``caught``, counted as failures, alike in both engines. Guidance off
+    and the paper's componentwise controller: on a route the escape rests."""
+    data = _world("forest", 13, 7, sim__t_max=12.0, planner__guidance=None)
+    data["planner"]["controller"]["mode"] = "componentwise"
     _, spec = _same_events(scenario_from_dict(data))
     outcomes = {e["outcome"] for e in spec.events if e["kind"] == "escape"}
     assert "caught" in outcomes

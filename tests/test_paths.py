@@ -8,8 +8,8 @@ import pytest
 from conftest import make
 from swarmfield.engine.simulate import simulate
 from swarmfield.model.geometry import Boxes, Circles, Polygon, World
+from swarmfield.model.routes import shortest_paths
 from swarmfield.results.metrics import path_ratios
-from swarmfield.results.paths import shortest_paths
 
 
 def box_world() -> World:
@@ -71,13 +71,16 @@ def test_path_ratio_of_a_run_and_its_3d_reason():
     assert r.summary()["path_ratio"] == ratios
 
 
-def test_no_path_ratio_in_3d_or_without_reaching_the_goal():
+def test_path_ratio_in_3d_and_none_without_reaching_the_goal():
+    """In 3D the yardstick is the grid route (`grid_route`): a ratio of at least 1 for every
+    UAV of the shipped 3D example; a run that does not arrive has none, with the reason."""
     from swarmfield.model.scenario import load_scenario
     from swarmfield.studies.reproduce import scenario_path
 
     r3 = simulate(load_scenario(scenario_path("example-3d.yaml")))
-    assert r3.reached and path_ratios(r3) == (None, path_ratios(r3)[1])
-    assert "3D" in r3.summary()["path_ratio_note"]
+    ratios, note = path_ratios(r3)
+    assert r3.reached and note is None and len(ratios) == r3.scenario.n
+    assert all(1.0 <= x < 1.5 for x in ratios)
     short = simulate(make(sim={"dt": 1e-4, "t_max": 0.05, "tol": 0.01}))
     assert not short.reached and short.summary()["path_ratio"] is None
     assert "not reached" in short.summary()["path_ratio_note"]
@@ -91,7 +94,7 @@ def full_graph_paths(world: World, starts: np.ndarray, ends: np.ndarray) -> np.n
     from scipy.sparse.csgraph import dijkstra
     from shapely.ops import unary_union
 
-    from swarmfield.results.paths import _GRAZE, PATH_MARGIN, _convex_corners
+    from swarmfield.model.routes import _GRAZE, PATH_MARGIN, _convex_corners
 
     margin = min(PATH_MARGIN, 0.5 * world.clearance(np.vstack([starts, ends])).min())
     merged = unary_union([o for s in world.shapes for o in s.outlines(margin)])

@@ -478,3 +478,25 @@ def test_an_unreachable_scheduler_is_one_line_and_leaves_no_folder(tmp_path):
     res = runner.invoke(app, [*args, "--scheduler", "tcp://127.0.0.1:1"])
     assert res.exit_code == 2 and "--scheduler tcp://127.0.0.1:1: cannot connect" in res.output
     assert not out.exists()
+
+
+def test_3d_sweep_with_null_path_ratios_prints_its_table_and_plots(tmp_path):
+    """A ``forest3d`` sweep cut short, so no run arrives and every path ratio is null: the
+    summary table, ``sweep-table`` and ``sweep-plot`` of a null-ratio column still work."""
+    spec = write(tmp_path, {
+        "name": "short3d",
+        "world": {"family": "forest3d", "worlds": 2, "seed": 5, "params": {"uavs": 3}},
+        "set": ["sim.t_max=0.1"],
+    })  # fmt: skip
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "-j", "1"])
+    assert res.exit_code == 0, res.output
+    table = pq.read_table(out / "runs.parquet")
+    assert table.column("dim").to_pylist() == [3, 3]
+    assert table.column("leader_path_ratio").to_pylist() == [None, None]
+    assert "short3d: 2 runs" in res.output and "dsa-aapf" in res.output
+    res = runner.invoke(app, ["sweep-table", str(out)])
+    assert res.exit_code == 0 and "dsa-aapf" in res.output, res.output
+    res = runner.invoke(app, ["sweep-plot", str(out), "--x", "world_index",
+                              "--metric", "leader_path_ratio"])  # fmt: skip
+    assert res.exit_code == 0, res.output

@@ -334,6 +334,8 @@ def simulate_numpy(scenario: Scenario, progress: Callable[[float], None] | None 
         collisions=collisions,
         uav_collisions=uav_collisions,
         diverged_step=diverged_step,
-        events=list(planner.events) + ([] if safety is None else safety.events),
+        events=list(planner.events)
+        + ([] if planner.guide is None else planner.guide.events)
+        + ([] if safety is None else safety.events),
         wall_time_s=time.perf_counter() - wall0,
     )

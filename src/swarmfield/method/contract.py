@@ -7,7 +7,9 @@ A planner turns positions into velocities. The contract every planner keeps:
 2. [`Planner.step`][] is called once per Euler step, in time order, with the ``(n, d)``
    positions; it may keep state between calls (force smoothing, escapes) and returns a [`Step`][].
    ``self.world`` holds the obstacles where they are at the step's time (the loop sets it before
-   each call).
+   each call). A planner that calls [`Planner.steer`][] first flies ``planner.guidance``:
+   ``self.goal`` and ``self.offsets`` are then the step's leader target and offsets
+   ([`swarmfield.method.guidance`][]), else the formation's.
 3. ``Planner.check(scenario)`` refuses, at validation, scenarios the planner cannot fly.
 4. ``events`` lists what happened during the run (dicts with at least ``kind``, ``uav``, ``t``).
 
@@ -24,6 +26,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+
+from swarmfield.method.guidance import Guide
 
 if TYPE_CHECKING:
     from swarmfield.model.scenario import Scenario
@@ -65,6 +69,8 @@ class Planner(ABC):
         self.world = scenario.world
         self.rng = rng
         self.events: list[dict[str, Any]] = []
+        self.guide = None if scenario.planner.guidance is None else Guide(scenario)
+        self.goal, self.offsets = self.formation.goal, self.formation.offsets
 
     @classmethod
     def describe(cls) -> str:
@@ -83,3 +89,21 @@ class Planner(ABC):
     @abstractmethod
     def step(self, t: float, X: np.ndarray) -> Step:
         """Velocities at time ``t`` for positions ``X``."""
+
+    def steer(self, t: float, X: np.ndarray) -> None:
+        """The step's leader target and offsets into ``self.goal`` and ``self.offsets``: the
+        guide's with ``planner.guidance``, else the formation's."""
+        if self.guide is not None:
+            k = round(t / self.scenario.sim.dt)
+            self.goal, self.offsets = self.guide.update(k, t, self.world, X)
+
+    @property
+    def guided(self) -> bool:
+        """Whether the step follows a route (guidance is on and has one): the annealing
+        escape then rests, the route being the way out."""
+        return self.guide is not None and self.guide.route is not None
+
+    def slots(self, X: np.ndarray) -> np.ndarray:
+        """The virtual targets (eq. 2) of the step: the leader's target, else ``X_1 - D_i``
+        with the step's offsets."""
+        return self.formation.targets(X, self.goal, self.offsets)

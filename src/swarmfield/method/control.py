@@ -16,6 +16,13 @@ fixed-time                                 ``2 |z|^0.5 + 2 |z|^1.5``
 Eq. 19 applies them to each component of the smoothed force ``F'`` (``mode="componentwise"``,
 as printed). ``mode="direction"`` applies them to the norm instead,
 ``u = gamma s(||F'||) phi(||F'||) F'/||F'||``, which keeps the direction of ``F'``.
+
+``mode="cruise"`` (not in the paper) keeps the direction of ``F'`` and sets the speed from the
+distance ``rho`` to the UAV's target instead of from the force ([`Controller.cruise`][]):
+``min(v_max, rho / approach, sqrt(2 brake a_max rho))``, so a UAV flies at its speed bound
+until it must brake, brakes within ``brake a_max`` into its target and closes the last stretch
+at a rate ``1 / approach``, the pace of ORCA's preferred velocity. The linear ``phi`` slows
+a field planner as its force falls, which the field does long before the goal.
 """
 
 from __future__ import annotations
@@ -69,7 +76,7 @@ SHAPING_FUNCTIONS: dict[str, Callable[[Array], Array]] = {
     "finite-time": _finite_time,
     "fixed-time": _fixed_time,
 }
-MODES = ("componentwise", "direction")
+MODES = ("componentwise", "direction", "cruise")
 
 
 @dataclass(frozen=True)
@@ -83,12 +90,17 @@ class Controller:
     phi
         Shaping function name: ``"linear"``, ``"finite-time"`` or ``"fixed-time"``.
     mode
-        ``"componentwise"`` (eq. 19 as printed) or ``"direction"`` (direction-preserving).
+        ``"componentwise"`` (eq. 19 as printed), ``"direction"`` (direction-preserving) or
+        ``"cruise"`` (the speed from the distance to the target, [`cruise`][]).
+    approach, brake
+        ``cruise``'s closing time (seconds) and braking fraction of ``a_max``.
     """
 
     s: str = "sat"
     phi: str = "fixed-time"
     mode: str = "componentwise"
+    approach: float = 0.25
+    brake: float = 0.5
 
     def __post_init__(self) -> None:
         for value, table, field in (
@@ -102,11 +114,13 @@ class Controller:
     @classmethod
     def of(cls, spec: ControllerSpec) -> Controller:
         """The controller a scenario's ``planner.controller`` section names."""
-        return cls(spec.s, spec.phi, spec.mode)
+        return cls(spec.s, spec.phi, spec.mode, spec.approach, spec.brake)
 
     @property
     def label(self) -> str:
         """Short name such as ``"sat/fixed-time"``."""
+        if self.mode == "cruise":
+            return "cruise"
         suffix = "" if self.mode == "componentwise" else f" ({self.mode})"
         return f"{self.s}/{self.phi}{suffix}"
 
@@ -125,6 +139,8 @@ class Controller:
         numpy.ndarray
             ``(n, d)`` velocities.
         """
+        if self.mode == "cruise":
+            raise ValueError("mode cruise sets the speed from the distance: call cruise")
         s = DIRECTION_FUNCTIONS[self.s]
         phi = SHAPING_FUNCTIONS[self.phi]
         if self.mode == "componentwise":
@@ -134,3 +150,27 @@ class Controller:
         ok = norm > 0
         scale[ok] = s(norm[ok]) * phi(norm[ok]) / norm[ok]
         return (gamma * scale)[:, None] * force
+
+    def cruise(
+        self, force: Array, rho: Array, v_max: Array, a_max: Array | None
+    ) -> Array:
+        """``mode="cruise"``: ``u = min(v_max, rho / approach, sqrt(2 brake a_max rho))
+        F'/||F'||`` (the braking term only with ``a_max``), zero where ``F'`` is.
+
+        Parameters
+        ----------
+        force
+            ``(n, d)`` smoothed resultant force ``F'`` (eq. 17): the direction.
+        rho
+            ``(n,)`` distances to the targets (``inf``: fly at ``v_max``, as an escape does).
+        v_max, a_max
+            ``(n,)`` speed and acceleration bounds (``a_max`` may be ``None``).
+        """
+        speed = np.minimum(v_max, rho / self.approach)
+        if a_max is not None:
+            speed = np.minimum(speed, np.sqrt(2.0 * self.brake * a_max * rho))
+        norm = np.linalg.norm(force, axis=1)
+        scale = np.zeros_like(norm)
+        ok = norm > 0
+        scale[ok] = speed[ok] / norm[ok]
+        return scale[:, None] * force

@@ -238,7 +238,7 @@ class Escape:
             self.trail.append(X[0].copy())
         if self.detector.count % self.lookahead_every:
             return
-        slots = self.planner.formation.targets(X)
+        slots = self.planner.slots(X)
         hidden = np.flatnonzero(~self._path_clear(X[1:], slots[1:])) + 1
         self.following[:] = False
         if hidden.size == 0:
@@ -536,7 +536,11 @@ class Escape:
             force = force + repulsion[idx]
         if others is not None:
             force = force + others[idx]
-        return self.planner.controller(force, self.planner.gamma[idx])
+        p = self.planner
+        if p.controller.mode == "cruise":  # an escape flies at the speed bound
+            a_max = None if p.a_max is None else p.a_max[idx]
+            return p.controller.cruise(force, np.full(idx.size, np.inf), p.v_max[idx], a_max)
+        return p.controller(force, p.gamma[idx])
 
     def _finish(self, t: float, idx: np.ndarray, outcome: str) -> None:
         for i in idx:

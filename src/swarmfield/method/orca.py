@@ -125,7 +125,8 @@ class ORCA(Planner):
 
     def step(self, t: float, X: np.ndarray) -> Step:
         """RVO2's velocities at ``t``; ``force`` in the [`Step`][] is the preferred velocity."""
-        goals = self.formation.targets(X)
+        self.steer(t, X)
+        goals = self.slots(X)
         preferred = limit_norm((goals - X) / self.approach_time, self.v_max)
         flown = np.zeros_like(X) if self._previous is None else (X - self._previous) / self.dt
         self._previous = X.copy()

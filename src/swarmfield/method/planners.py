@@ -68,6 +68,7 @@ class FieldPlanner(Planner):
         super().__init__(scenario, rng)
         self.gamma = scenario.gamma
         self.controller = Controller.of(scenario.planner.controller)
+        self.v_max, self.a_max = scenario.limit("v_max"), scenario.limit("a_max")
         self.escape = (
             None
             if self.deflected is None
@@ -77,7 +78,7 @@ class FieldPlanner(Planner):
     def targets(self, X: np.ndarray) -> np.ndarray:
         """Virtual targets (eq. 2), with the escape's trail points for followers whose slot is
         hidden (``planner.escape.follow: trail``)."""
-        goals = self.formation.targets(X)
+        goals = self.slots(X)
         return goals if self.escape is None else self.escape.targets(goals)
 
     def contacts(self, X: np.ndarray) -> Contacts:
@@ -112,17 +113,25 @@ class FieldPlanner(Planner):
     def step(self, t: float, X: np.ndarray) -> Step:
         """Velocities at time ``t`` for positions ``X``, with the obstacles where they are at
         ``t``; with ``planner.separation`` the UAV-UAV repulsion joins the resultant before
-        smoothing."""
+        smoothing; with ``planner.guidance`` the targets are the guide's."""
+        self.steer(t, X)
         field = self.evaluate(X)
-        resultant = field.attraction + field.repulsion
+        if self.guided and self.params.safety is not None:
+            resultant = field.attraction.copy()
+        else:
+            resultant = field.attraction + field.repulsion
         sep = self.params.separation
         others = None
         if sep is not None:
             others = separation.separation(X, self.scenario.radius, sep.radius, sep.gain)
             resultant = resultant + others
         force = self.smooth(resultant)
-        u = self.controller(force, self.gamma)
-        if self.escape is not None:
+        if self.controller.mode == "cruise":
+            rho = np.linalg.norm(X - field.goals, axis=1)
+            u = self.controller.cruise(force, rho, self.v_max, self.a_max)
+        else:
+            u = self.controller(force, self.gamma)
+        if self.escape is not None and not self.guided:
             u = self.escape.update(t, X, field, u, others)
         return Step(u, force, field.goals, field.in_zone)
 
@@ -222,7 +231,7 @@ class AAPF(FieldPlanner):
             goals,
             c,
             in_zone,
-            aapf.formation_attraction(X, goals, f.offsets, lap, k, self.consensus_gain),
+            aapf.formation_attraction(X, goals, self.offsets, lap, k, self.consensus_gain),
             aapf.repulsion(c, X, goals, p.k_rep, p.rho0, p.b),
         )
 
@@ -256,7 +265,7 @@ class AAPF(FieldPlanner):
             return rep
         f = self.formation
         edges = f.directed_edges
-        return aapf.formation_potential(X, goals, f.offsets, edges, k, self.consensus_gain) + rep
+        return aapf.formation_potential(X, goals, self.offsets, edges, k, self.consensus_gain) + rep
 
 
 ESCAPE_USES = ("escape",)

@@ -58,10 +58,13 @@ class Formation:
             self._cut_laplacians[key] = lap
         return self._cut_laplacians[key]
 
-    def targets(self, X: np.ndarray) -> np.ndarray:
-        """Virtual targets ``X_gi`` (eq. 2), ``(n, d)``: the leader's goal, else ``X_1 - D_i``."""
-        goals = X[0] - self.offsets
-        goals[0] = self.goal
+    def targets(
+        self, X: np.ndarray, goal: np.ndarray | None = None, offsets: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Virtual targets ``X_gi`` (eq. 2), ``(n, d)``: the leader's goal, else ``X_1 - D_i``;
+        ``goal`` and ``offsets`` in place of the formation's (guidance's sub-goal and column)."""
+        goals = X[0] - (self.offsets if offsets is None else offsets)
+        goals[0] = self.goal if goal is None else goal
         return goals
 
     def slot_error(self, X: np.ndarray) -> np.ndarray:

@@ -68,7 +68,7 @@ class Shape(Protocol):
        distance (eq. 9's nearest point); a polygon may split into its edges (see
        [`Polygon`][]).
     6. ``outlines(margin)``: 2D only, each obstacle grown by ``margin`` as a shapely polygon
-       that contains the grown shape (for shortest-path estimates, [`swarmfield.results.paths`][]).
+       that contains the grown shape (for shortest-path estimates, [`swarmfield.model.routes`][]).
     7. ``crossed(start, end)``: ``(p, count)``, whether each straight segment ``start -> end``
        (``(p, d)`` each) meets each obstacle (closed sets: touching counts), exactly.
     8. ``moved(offset)``: the same shape with obstacle ``j`` translated by ``offset[j]``

@@ -318,6 +318,8 @@ def _check(sc: Scenario) -> None:
             f"planner.safety.gamma: gamma * sim.dt = {safety.gamma * sc.sim.dt:.3g}, over 1 (a "
             f"step could then cross a barrier); lower gamma to at most {1 / sc.sim.dt:.6g}"
         )
+    if sc.planner.controller.mode == "cruise" and sc.uavs.v_max is None:
+        raise ScenarioError("planner.controller.mode: cruise needs uavs.v_max (its cruise speed)")
     _check_work(sc)
     _check_outside_obstacles(sc)
     registry.planner(sc.planner.name).check(sc)

@@ -269,10 +269,17 @@ class ControllerSpec(Section):
     phi: Literal["linear", "finite-time", "fixed-time"] = "fixed-time"
     """[-] shaping function `phi` of Table 1 in eq. 19: ``linear`` (`z`, exponential
     convergence), ``finite-time`` (`2 z^0.5`) or ``fixed-time`` (`2 z^0.5 + 2 z^1.5`)."""
-    mode: Literal["componentwise", "direction"] = "componentwise"
+    mode: Literal["componentwise", "direction", "cruise"] = "componentwise"
     """[-] how eq. 19 applies `s` and `phi`: ``componentwise`` to each component of the smoothed
     force `F'` (as printed) or ``direction`` to its norm, keeping the direction of `F'` (not in
-    the paper)."""
+    the paper); ``cruise`` keeps the direction of `F'` and sets the speed from the distance
+    `rho` to the UAV's target, `min(v_max, rho / approach, sqrt(2 brake a_max rho))` (`s`,
+    `phi` and the gains `gamma` unused; needs `uavs.v_max`; not in the paper)."""
+    approach: Positive = 0.25
+    """[s] ``cruise``: near its target a UAV closes on it at its distance over this time."""
+    brake: Annotated[float, Field(gt=0, le=1)] = 0.5
+    """[-] ``cruise`` with `uavs.a_max`: the speed is at most what stops the UAV at its target
+    decelerating at this fraction of `a_max`."""
 
 
 #: An angle in degrees, 0 to 180.
@@ -458,6 +465,31 @@ class SafetySpec(Section):
     """[-] most barriers (the nearest) one UAV's programme holds."""
 
 
+class GuidanceSpec(Section):
+    """``planner.guidance``: the leader follows the shortest route to the goal as a moving
+    sub-goal, and the followers file into a column where the formation does not fit
+    ([`swarmfield.method.guidance`][]). ``{}`` turns it on with these defaults. Not in the
+    paper."""
+
+    margin: NonNegative = 0.1
+    """[m] the route keeps this far from the obstacles, beyond the largest body radius."""
+    lookahead: Positive = 2.0
+    """[m] the leader's target is the route point this far along the route beyond its own
+    progress on it."""
+    detour: Annotated[float, Field(ge=1)] = 1.25
+    """[-] the route on which the whole formation fits (obstacles grown by its radius as
+    well) is flown when it is at most this many times as long as the shortest; else the
+    shortest, with the followers in a column where the formation does not fit."""
+    spacing: Positive | None = None
+    """[m] distance along the route between UAVs in the column; ``null``: twice the largest body
+    radius plus the larger of twice `margin` and the separation radius."""
+    window: Positive = 2.0
+    """[s] the route is planned again when the leader has not progressed `progress` along it
+    for this long."""
+    progress: Positive = 0.5
+    """[m] the progress along the route that resets the window."""
+
+
 class PlannerSpec(Section):
     """The ``planner`` section; defaults are the paper's section 4.2 values where it gives them."""
 
@@ -507,6 +539,9 @@ class PlannerSpec(Section):
     safety: SafetySpec | None = None
     """[-] the safety filter under the planner's velocities; ``null``: off, ``{}``: on with its
     defaults. Not in the paper."""
+    guidance: GuidanceSpec | None = None
+    """[-] the route the leader follows and the column through gaps; ``null``: off, ``{}``: on
+    with its defaults. Not in the paper."""
 
     @model_validator(mode="after")
     def _known_planner(self) -> PlannerSpec:

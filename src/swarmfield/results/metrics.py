@@ -8,7 +8,7 @@ import numpy as np
 
 from swarmfield.method.control import Controller
 from swarmfield.method.escape import escape_counts
-from swarmfield.results.paths import shortest_paths
+from swarmfield.model.routes import shortest_paths
 
 if TYPE_CHECKING:
     from swarmfield.results.result import Result
@@ -112,17 +112,19 @@ def connectivity(X: np.ndarray, edges: np.ndarray, comm_range: float | None) -> 
 
 def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
     """Each UAV's path length over the shortest obstacle-free path from its start to its final
-    slot ``X_g1 - D_i`` ([`swarmfield.results.paths.shortest_paths`][]) around the obstacles that do
+    slot ``X_g1 - D_i`` ([`swarmfield.model.routes.shortest_paths`][]) around the obstacles that do
     not move (a moving obstacle has no fixed detour); 1 is a perfect path.
 
+    In 3D (and in 2D beyond the visibility graph's corners) the yardstick is the grid search's
+    route, an obstacle-free path never shorter than the shortest one, so the ratio is then an
+    estimate that errs low (see [`swarmfield.model.routes`][]).
+
     Returns the ratios, or ``None`` and the reason: the run did not reach the goal (its paths
-    are not complete), or there is no yardstick (3D, or too many corners for the graph).
+    are not complete), or there is no yardstick (too many paths for the grid search).
     """
     sc = result.scenario
     if not result.reached:
         return None, "the goal was not reached, so the paths are not complete"
-    if sc.dim != 2:
-        return None, "3D: no shortest-path estimate yet (the 2D visibility graph does not apply)"
     f = sc.formation_model
     try:
         shortest = shortest_paths(sc.static_world, sc.start, f.goal - f.offsets)

@@ -26,5 +26,6 @@ planner:
   h: [13, 1.7, 1.7, 1.7, 1.7]
   tau: [27, 4, 4, 4, 4]
   safety: null  # the paper's method, unfiltered (the filter is on in the world families)
+  guidance: null  # the paper's field alone (guidance is on in the world families)
   controller: {s: sat, phi: fixed-time}
 seed: 0

@@ -53,6 +53,7 @@ planner:
   h: [40, 4, 4, 4, 4]
   tau: [27, 4, 4, 4, 4]
   safety: null  # the paper's method, unfiltered (the filter is on in the world families)
+  guidance: null  # the paper's field alone (guidance is on in the world families)
   controller: {s: sat, phi: fixed-time}
   # The paper detects a trap once the UAV is stuck in it (its Fig. 21 shows the leader inside
   # the U); swarmfield's default looks ahead and turns before the U (docs/escape.md).

@@ -6,7 +6,8 @@ gains, so the only difference is the planner. The first three worlds are the shi
 ``example-open``, ``example-crossing`` and ``example-moving`` scenarios (physical units, bodies
 of 0.2 m, 4 m/s, 8 m/s^2); the traps are [`swarmfield.studies.traps.trap_world`][] at the paper's
 scale with `TRAP_SETTINGS` added, so ORCA has its speed bound and every UAV a body. Every
-variant flies with the safety filter (`COMMON`) and without the simulator's step guard.
+variant flies with the safety filter and guidance (`COMMON`) and without the simulator's step
+guard; ``+cruise`` is the ``+sep`` variant under the ``cruise`` controller.
 """
 
 from __future__ import annotations
@@ -30,12 +31,14 @@ VARIANTS: dict[str, tuple[str, ...]] = {
     "aapf": ("planner.name=aapf", "planner.separation=null"),
     "dsa-aapf": ("planner.name=dsa-aapf", "planner.separation=null"),
     "dsa-aapf+sep": ("planner.name=dsa-aapf",),
+    "dsa-aapf+cruise": ("planner.name=dsa-aapf", "planner.controller.mode=cruise"),
     "orca": ("planner.name=orca",),
 }
 
 #: Added to every world of every variant: the safety filter under the planner
-#: ([`swarmfield.method.safety`][]), so no variant leans on the simulator.
-COMMON = ("planner.safety={}",)
+#: ([`swarmfield.method.safety`][]), so no variant leans on the simulator, and guidance
+#: ([`swarmfield.method.guidance`][]), the route every planner's targets follow.
+COMMON = ("planner.safety={}", "planner.guidance={}")
 
 #: Added to every trap world: bodies, a speed bound above the field planners' median speed
 #: there (about 110 units/s), the separation of the ``+sep`` variant, and a barrier rate for

@@ -108,16 +108,17 @@ def bench_table(rows: list[dict[str, Any]], by: tuple[str, ...] = ("planner",)) 
     """Per value of the columns ``by`` (in order of appearance): success rate (of the worlds not
     refused), collisions, and over the runs that reached the goal the median and 90th
     percentile of ``t_end``, the leader's path length and ``path_ratio``, and the median of the
-    worst UAV's ``path_ratio``."""
+    worst UAV's ``path_ratio`` (each over the runs that have the figure: a path ratio may be
+    null where no shortest path was estimated)."""
     out = []
     for key in dict.fromkeys(tuple(r[c] for c in by) for r in rows):
         every = [r for r in rows if tuple(r[c] for c in by) == key]
         mine = [r for r in every if r["status"] != "refused"]
         ok = [r for r in mine if r["reached"]]
-        t = np.array([r["t_end"] for r in ok])
-        length = np.array([r["leader_path_length"] for r in ok])
-        ratio = np.array([r["leader_path_ratio"] for r in ok])
-        worst = np.array([r["worst_path_ratio"] for r in ok])
+        t, length, ratio, worst = (
+            np.array([r[c] for r in ok if r[c] is not None], dtype=float)
+            for c in ("t_end", "leader_path_length", "leader_path_ratio", "worst_path_ratio")
+        )
 
         def q(a: np.ndarray, p: float) -> float | None:
             return float(np.percentile(a, p)) if a.size else None

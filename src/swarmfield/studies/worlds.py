@@ -44,12 +44,13 @@ BASE: dict[str, Any] = {
     "planner": {
         "name": "dsa-aapf",
         "safety": {},
+        "guidance": {},
         "k_att0": 2,
         "k_rep": 20,
         "rho0": 4,
         "h": 2,
         "tau": 4,
-        "controller": {"s": "sat", "phi": "linear"},
+        "controller": {"s": "sat", "phi": "linear", "mode": "cruise"},
         "escape": {"window": 1.0, "stall_distance": 0.5, "step": 0.5, "max_length": 60},
     },
 }

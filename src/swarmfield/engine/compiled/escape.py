@@ -18,7 +18,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from swarmfield.engine.compiled.fields import SEPARATION, control_row, own_field, potential, scratch
+from swarmfield.engine.compiled.fields import (
+    DIRECTION,
+    LIMIT_A,
+    SEPARATION,
+    control_row,
+    cruise_row,
+    own_field,
+    potential,
+    scratch,
+)
 from swarmfield.engine.compiled.shapes import (
     distance,
     inline,
@@ -501,12 +510,12 @@ def _iterate(es, X, due, count, goal, field_args, efp, eip, tmp):
 
 @inline
 def update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts, field_args,
-           gamma, tmp):  # fmt: skip
+           gamma, v_max, a_max, tmp):  # fmt: skip
     """[`Escape.update`][swarmfield.method.escape.Escape.update] at step ``k``: detection, starts
     and ends of escapes, the annealing, and the escaping UAVs' velocities written into ``u``;
     ``others`` is the separation force, which an escaping UAV keeps obeying; ``tmp`` is
     [`probe`][]."""
-    offsets, _, obs, _, ip, _, _ = field_args
+    offsets, _, obs, fp, ip, _, _ = field_args
     n, d = X.shape
     vec, marks = tmp[2], tmp[3]
     stalled, due = marks[STALLED], marks[DUE]
@@ -575,7 +584,10 @@ def update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts
                     force[a] = force[a] + rep[i, a]
                 if ip[SEPARATION]:
                     force[a] = force[a] + others[i, a]
-            control_row(force, gamma[i], ip, u[i])
+            if ip[DIRECTION] == 2:  # cruise: an escape flies at the speed bound
+                cruise_row(force, np.inf, v_max[i], a_max[i], ip[LIMIT_A], fp, u[i])
+            else:
+                control_row(force, gamma[i], ip, u[i])
 
 
 @lean

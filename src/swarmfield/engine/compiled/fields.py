@@ -47,7 +47,7 @@ from swarmfield.method.fields.separation import COINCIDENT, GOLDEN
 
 #: Positions in ``fp``.
 (K_ATT0, K_REP, RHO0, B, RHO_G, DT, TOL, ALPHA, MAX_STEP, MIN_CLEAR, SEP_RADIUS,
- SEP_GAIN, STALL_FRACTION, STALL_SHARE) = range(14)  # fmt: skip
+ SEP_GAIN, STALL_FRACTION, STALL_SHARE, APPROACH, BRAKE) = range(16)  # fmt: skip
 #: Positions in ``ip``.
 (PLANNER, GOAL_ONLY, S_CODE, PHI_CODE, DIRECTION, MAX_STEPS, RECORD_EVERY, STOP_ON_HIT,
  LIMIT_V, LIMIT_A, PARALLEL, CHUNKS, SEPARATION, STALL_WINDOW) = range(14)  # fmt: skip
@@ -428,6 +428,19 @@ def control_row(f, gamma_i, ip, out):
         scale = _shape_s(size, s_code) * _shape_phi(size, phi_code) / size
     for a in range(d):
         out[a] = gamma_i * scale * f[a]
+
+
+@inline
+def cruise_row(f, rho, v_max_i, a_max_i, limit_a, fp, out):
+    """The ``cruise`` controller for one UAV's force ``f`` at distance ``rho`` from its
+    target, into ``out`` (as [`Controller.cruise`][swarmfield.method.control.Controller.cruise])."""
+    speed = min(v_max_i, rho / fp[APPROACH])
+    if limit_a:
+        speed = min(speed, np.sqrt(2.0 * fp[BRAKE] * a_max_i * rho))
+    size = norm(f)
+    scale = speed / size if size > 0 else 0.0
+    for a in range(f.shape[0]):
+        out[a] = scale * f[a]
 
 
 @inline

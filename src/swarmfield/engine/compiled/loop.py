@@ -37,10 +37,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from swarmfield.engine.compiled import escape as esc
+from swarmfield.engine.compiled import guidance as steer
 from swarmfield.engine.compiled import safety as guard
 from swarmfield.engine.compiled.fields import (
     ALPHA,
     CHUNKS,
+    DIRECTION,
     DT,
     LIMIT_A,
     LIMIT_V,
@@ -58,6 +60,7 @@ from swarmfield.engine.compiled.fields import (
     STOP_ON_HIT,
     TOL,
     control_row,
+    cruise_row,
     field,
     field_scratch,
     fly,
@@ -81,6 +84,7 @@ from swarmfield.engine.loop import (
     stalled_uavs,
 )
 from swarmfield.errors import ScenarioError, missing_extra
+from swarmfield.method import guidance as guide_spec
 from swarmfield.model.geometry import KIND_ORDER
 from swarmfield.results.result import Result
 
@@ -97,6 +101,7 @@ except ImportError:  # pragma: no cover - exercised where the extra is absent
 PLANNER_CODES = {"apf": 0, "aapf": 1, "sa-apf": 0, "dsa-aapf": 1}
 DIRECTION_CODES = {"sign": 0, "sat": 1, "smooth": 2}
 SHAPING_CODES = {"linear": 0, "finite-time": 1, "fixed-time": 2}
+MODE_CODES = {"componentwise": 0, "direction": 1, "cruise": 2}
 #: From this many UAVs on, a step's field is computed on all threads. Measured on 2 cores
 #: (m = 100): threads against one 0.9-1.2x from 64 to 256 UAVs, 1.6x at 512, 2.0x at 1,000.
 PARALLEL_FROM = 256
@@ -210,24 +215,32 @@ def _overlaps(X, radii, reach, before, X_before):
 
 
 @lean
-def _control(force, gamma, ip, u):
-    """Eq. 19 with a Table 1 controller, into ``u``."""
+def _control(X, goals, force, gamma, v_max, a_max, fp, ip, u, change):
+    """Eq. 19 with a Table 1 controller, or the ``cruise`` controller, into ``u``; ``change``
+    is scratch for one vector."""
     for i in range(force.shape[0]):
-        control_row(force[i], gamma[i], ip, u[i])
+        if ip[DIRECTION] == 2:
+            for a in range(X.shape[1]):
+                change[a] = X[i, a] - goals[i, a]
+            cruise_row(force[i], norm(change), v_max[i], a_max[i], ip[LIMIT_A], fp, u[i])
+        else:
+            control_row(force[i], gamma[i], ip, u[i])
 
 
 @jit
 def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
          V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
-         rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, k_stop):  # fmt: skip
+         rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, gd, k_stop):  # fmt: skip
     """Steps from ``counters[0]`` until a stop or step ``k_stop``; state arrays change in
     place. ``counters``: step, frames kept, obstacle entries, body entries, stop code, two
-    details, whether smoothing and bodies have a past, and 1 when the run paused for room
-    for more events; ``reals``: smallest clearance, the deviation at the stop; ``mo``:
+    details, whether smoothing and bodies have a past, and why the run paused (1: for room
+    for more events, 2: for a new route); ``reals``: smallest clearance, the deviation at the
+    stop; ``mo``:
     the obstacles' motion ([`swarmfield.engine.compiled.motion.motion_arrays`][]); ``sf``:
     the safety filter's state ([`swarmfield.engine.compiled.safety.state`][]); ``st``: the
     stall test's marks, their steps and the distances at the start
-    ([`swarmfield.engine.loop.Stall`][]).
+    ([`swarmfield.engine.loop.Stall`][]); ``gd``: guidance's
+    ([`swarmfield.engine.compiled.guidance.state`][]).
 
     Allocates the scratch of the steps once, then runs them in `_steps`, which
     allocates nothing and so runs without reference counting."""
@@ -242,15 +255,15 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     sscr = guard.scratch(n, d, max(sf[guard.INTS][guard.KEEP], 1), n_obstacles(obs))
     _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
            V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
-           rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, k_stop, ws, scr,
+           rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, gd, k_stop, ws, scr,
            tmp, keep, sscr)  # fmt: skip
 
 
 @lean
 def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi,
            path, V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X,
-           rec_u, rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, k_stop, ws,
-           scr, tmp, keep, sscr):  # fmt: skip
+           rec_u, rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, gd, k_stop,
+           ws, scr, tmp, keep, sscr):  # fmt: skip
     """The steps of `_run` with its scratch: ``ws`` the per-UAV arrays of a step (and
     two spare vectors), ``scr`` the field's, ``tmp`` the escape's, ``keep`` the links',
     ``sscr`` the safety filter's."""
@@ -272,6 +285,10 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
     field_args = (offsets, lap, obs, fp, ip, h, tau)
     restart = es[esc.FLAGS][:, esc.RESTART]
     safe = sf[guard.INTS][guard.ON] == 1
+    guided = gd[steer.INTS][steer.ON] == 1
+    r_max = 0.0
+    for i in range(n):
+        r_max = max(r_max, radii[i])
     while counters[0] < k_stop:
         k = counters[0]
         if (escape and es[esc.COUNTS][esc.N_EVENTS] + n > es[esc.EV_INT].shape[0]) or (
@@ -279,11 +296,21 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
         ):
             counters[9] = 1
             return
-        targets(X, goal, offsets, es[esc.FLAGS][:, esc.FOLLOWING], es[esc.VECTORS][esc.TRAIL_POINT],
-                goals)  # fmt: skip
+        goal_k, offsets_k = goal, offsets
+        if guided:
+            if not steer.step(k, X, offsets, r_max, obs, cell, buf, gd):
+                counters[9] = 2
+                return
+            goal_k, offsets_k = gd[steer.GOAL], gd[steer.OFFSETS]
+        targets(X, goal_k, offsets_k, es[esc.FLAGS][:, esc.FOLLOWING],
+                es[esc.VECTORS][esc.TRAIL_POINT], goals)  # fmt: skip
         cut = escape and esc.suspended(X, es, eip, lap, obs, keep, tmp)
-        field(X, offsets, lap, keep, cut, obs, scr, fp, ip, h, tau, goals, clearance, in_zone,
+        field(X, offsets_k, lap, keep, cut, obs, scr, fp, ip, h, tau, goals, clearance, in_zone,
               att, rep, resultant)  # fmt: skip
+        if guided and safe:  # on a route the filter, not the repulsion, keeps the bodies clear
+            for i in range(n):
+                for a in range(d):
+                    resultant[i, a] = att[i, a]
         if ip[SEPARATION]:
             separation(X, radii, fp[SEP_RADIUS], fp[SEP_GAIN], others)
             for i in range(n):
@@ -303,10 +330,10 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
                     smoothed[i, a] = resultant[i, a]
             if ip[PLANNER] == 1:
                 counters[7] = 1
-        _control(smoothed, gamma, ip, u)
-        if escape:
+        _control(X, goals, smoothed, gamma, v_max, a_max, fp, ip, u, change)
+        if escape and not guided:
             esc.update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts,
-                       field_args, gamma, tmp)  # fmt: skip
+                       field_args, gamma, v_max, a_max, tmp)  # fmt: skip
         if safe:
             guard.step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, sf, sscr)
         for i in range(n):
@@ -453,6 +480,7 @@ class _Run:
     args: tuple
     rec: dict[str, np.ndarray]
     max_steps: int
+    routes: list[dict]
 
     @property
     def counters(self) -> np.ndarray:
@@ -463,9 +491,9 @@ class _Run:
         return int(self.counters[4]) == RUNNING
 
 
-#: Where the path lengths, the counters, the reals, the escape state and the safety filter's
-#: are in the kernel's argument tuple.
-PATH, COUNTERS, REALS, ESCAPE, SAFETY = 15, 21, 22, 29, 34
+#: Where the path lengths, the counters, the reals, the escape state, the safety filter's and
+#: guidance's are in the kernel's argument tuple.
+PATH, COUNTERS, REALS, ESCAPE, SAFETY, GUIDANCE = 15, 21, 22, 29, 34, 36
 
 
 def _prepare(
@@ -500,6 +528,8 @@ def _prepare(
             0.0 if p.separation is None else p.separation.gain,
             0.0 if sim.stall is None else sim.stall.fraction,
             0.0 if sim.stall is None else sim.stall.share,
+            c.approach,
+            c.brake,
         ]
     )
     max_steps = round(sim.t_max / sim.dt)
@@ -510,7 +540,7 @@ def _prepare(
             int(p.adaptive_gain == "goal"),
             DIRECTION_CODES[c.s],
             SHAPING_CODES[c.phi],
-            int(c.mode == "direction"),
+            MODE_CODES[c.mode],
             max_steps,
             sim.record_every,
             int(sim.collision == "stop"),
@@ -541,8 +571,14 @@ def _prepare(
                    FIRST_EVENT_ROWS)  # fmt: skip
     sf = guard.state(scenario, FIRST_EVENT_ROWS)
     laplacian = (lap.indptr.astype(np.int64), lap.indices.astype(np.int64), lap.data.astype(float))
+    routes: list[dict] = []
+    route = None
+    if p.guidance is not None:
+        route = guide_spec.plan(scenario, scenario.world.at(0.0), X[0], 0)
+        routes.append(guide_spec.route_event(0.0, "start", route))
     args = (
-        X, f.goal, f.offsets, laplacian, obs, fp, ip, scenario.gamma,
+        X, np.ascontiguousarray(f.goal), np.ascontiguousarray(f.offsets), laplacian, obs, fp, ip,
+        scenario.gamma,
         scenario.per_uav("h") if aapf else np.zeros(n),
         scenario.per_uav("tau") if aapf else np.zeros(n), scenario.radius,
         np.zeros(n) if v_max is None else v_max, np.zeros(n) if a_max is None else a_max,
@@ -550,10 +586,11 @@ def _prepare(
         rec["k"], rec["X"], rec["u"], rec["force"], rec["goals"], rec["in_zone"], es, efp, eip,
         starts, motion_arrays(scenario, obs, max_steps), sf,
         (np.full(n, np.inf), np.zeros(n, dtype=np.int64), np.zeros(n)),
+        steer.state(scenario, route),
     )  # fmt: skip
     assert args[PATH] is path and args[COUNTERS] is counters and args[REALS] is reals
     assert args[ESCAPE] is es and args[SAFETY] is sf
-    return _Run(scenario, args, rec, max_steps)
+    return _Run(scenario, args, rec, max_steps, routes)
 
 
 def _recording(frames: int, n: int, d: int) -> dict[str, np.ndarray]:
@@ -606,7 +643,9 @@ def _result(run: _Run, wall: float) -> Result:
         collisions=int(counters[2]),
         uav_collisions=int(counters[3]),
         diverged_step=k if code in (BAD_VELOCITY, BLEW_UP) else None,
-        events=esc.events(run.args[ESCAPE], scenario) + guard.events(run.args[SAFETY], sim.dt),
+        events=esc.events(run.args[ESCAPE], scenario)
+        + run.routes
+        + guard.events(run.args[SAFETY], sim.dt),
         wall_time_s=wall,
         engine="compiled",
     )
@@ -614,13 +653,20 @@ def _result(run: _Run, wall: float) -> Result:
 
 def _advance(run: _Run, stop: int) -> None:
     """Step ``run`` in the kernel to its stop or to step ``stop``, giving it more room for
-    escape or safety events whenever it pauses for it (twice the rows each time)."""
+    escape or safety events whenever it pauses for it (twice the rows each time), and a new
+    route whenever it pauses for one."""
     n = run.scenario.n
     while True:
         _run(*run.args, stop)
-        if not run.counters[9]:
+        why = run.counters[9]
+        if not why:
             return
         run.counters[9] = 0
+        if why == 2:
+            k = int(run.counters[0])
+            gd = steer.replanned(run.scenario, run.args[GUIDANCE], run.args[0], k, run.routes)
+            run.args = (*run.args[:GUIDANCE], gd, *run.args[GUIDANCE + 1 :])
+            continue
         es = list(run.args[ESCAPE])
         if es[esc.COUNTS][esc.N_EVENTS] + n > es[esc.EV_INT].shape[0]:
             for key in (esc.EV_INT, esc.EV_REAL):

@@ -112,7 +112,7 @@ def scratch(n, d, keep, m):
     bounds ``(n, keep)`` and counts ``(n,)``; the obstacles' velocities ``(m, d)``; an
     obstacle buffer and a grid cell; the filter's vectors ``(4, d)`` (rows named below), the
     programme's three arrays ([`programme_scratch`][swarmfield.method.safety.programme_scratch]),
-    shifted bounds ``(keep,)``, the UAVs' grid ([`_bin`][]) and a UAV buffer ``(n,)``."""
+    shifted bounds ``(keep,)``, the UAVs' grid (``_bin``) and a UAV buffer ``(n,)``."""
     bins = (
         np.zeros(4), np.ones(3, dtype=np.int64), np.zeros(n, dtype=np.int64),
         np.zeros(n, dtype=np.int64), np.zeros(max(64, 4 * n) + 1, dtype=np.int64),

@@ -43,6 +43,7 @@ KERNEL_SOURCES = (
     "engine/compiled/escape.py", "engine/compiled/motion.py", "engine/loop.py",
     "method/escape.py", "model/geometry.py", "method/fields/_pairs.py", "method/fields/aapf.py",
     "method/fields/separation.py", "engine/compiled/safety.py", "method/safety.py",
+    "engine/compiled/guidance.py", "method/guidance.py",
 )  # fmt: skip
 
 

@@ -83,6 +83,11 @@ def median(values: list) -> str:
     return f"{statistics.median(values):.2f}" if values else "-"
 
 
+def rows_of(rows: list[dict], label: str, planner: str) -> list[dict]:
+    """The refused rows of one world and planner."""
+    return [r for r in rows if r["label"] == label and r["planner"] == planner and r["refused"]]
+
+
 def report(rows: list[dict], labels: list[str], planners: list[str]) -> None:
     print(f"{'world':<9} {'planner':<9} {'reached':>7} {'hit':>4} {'overlap':>7} {'stalled':>7} "
           f"{'t_end':>6} {'ratio':>6} {'error':>6} {'routes':>6} {'columns':>7}")  # fmt: skip
@@ -97,9 +102,12 @@ def report(rows: list[dict], labels: list[str], planners: list[str]) -> None:
                 f"{sum(r['hit'] for r in mine):>4} {sum(r['overlap'] for r in mine):>7} "
                 f"{sum(r['stalled'] for r in mine):>7} {median([r['t_end'] for r in won]):>6} "
                 f"{median([r['ratio'] for r in won]):>6} {median([r['error'] for r in won]):>6} "
-                f"{sum(r['routes'] for r in mine):>6} {max(r['columns'] for r in mine):>7}"
+                f"{sum(r['routes'] for r in mine):>6} "
+                f"{max((r['columns'] for r in mine), default=0):>7}"
                 + (f"  ({refused} refused)" if refused else "")
             )
+            if refused:
+                print(f"  refused: {next(r['refused'] for r in rows_of(rows, lab, p))}")
     for a, b in [(a, b) for i, a in enumerate(planners) for b in planners[i + 1 :]]:
         for lab in labels:
             t = {(r["planner"], r["index"]): r["t_end"] for r in rows
@@ -120,7 +128,7 @@ def route_cost(seed: int, repeats: int) -> None:
         times, route = [], None
         for _ in range(repeats):
             t0 = time.perf_counter()
-            route = plan(scenario, world, start, 0)
+            route = plan(scenario, 0.0, start, 0)
             times.append(time.perf_counter() - t0)
         if route is not None:  # the next plan starts halfway along this route
             start = np.empty(scenario.dim)

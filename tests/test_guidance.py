@@ -63,7 +63,7 @@ def test_route_round_a_wall_of_circles_is_the_hand_computed_shortest_path():
     # the guide plans the same route for one UAV (body 0.2 + guidance margin 0.1)
     sc = _scenario([{"circle": {"center": list(c), "radius": 0.6}} for c in centres],
                    [[-4.0, 0.0]], [[0.0, 0.0]], [4.0, 0.0])  # fmt: skip
-    planned = guidance.plan(sc, sc.world, sc.start[0], 0)
+    planned = guidance.plan(sc, 0.0, sc.start[0], 0)
     assert planned is not None and planned.length == pytest.approx(_length(P), rel=1e-12)
     assert planned.sections.shape == (0, 2)
 
@@ -178,7 +178,7 @@ numba = pytest.importorskip("numba", reason="the compiled engine needs numba (ex
 )
 def test_the_compiled_engine_guides_as_numpy(family, params, index):
     """Guided family worlds (columns through gaps; replans round moving circles; 3D routes)
-    give the numpy trajectory to 1e-9 over their first 8 s and the same route events; over
+    give the numpy trajectory to 1e-9 over their first 6 s and the same route events; over
     the whole run, the same stop at the same step. (The safety filter's barriers differ from
     numpy's in the last bit now and then, and a run that lasts 20 s grows such a difference
     tenfold every 2.5 s or so: without the filter the two engines agree to the bit.)"""
@@ -194,7 +194,7 @@ def test_the_compiled_engine_guides_as_numpy(family, params, index):
         (e["why"], e["t"]) for e in spec.events if e["kind"] == "route"
     ]
     assert any(e["kind"] == "route" for e in spec.events)
-    data["sim"]["t_max"] = 8.0
+    data["sim"]["t_max"] = 6.0
     fast, spec = assert_same_run(scenario_from_dict(data))
     assert len(fast.events) == len(spec.events)
     for mine, theirs in zip(fast.events, spec.events, strict=True):

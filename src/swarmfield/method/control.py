@@ -22,7 +22,12 @@ distance ``rho`` to the UAV's target instead of from the force ([`Controller.cru
 ``min(v_max, rho / approach, sqrt(2 brake a_max rho))``, so a UAV flies at its speed bound
 until it must brake, brakes within ``brake a_max`` into its target and closes the last stretch
 at a rate ``1 / approach``, the pace of ORCA's preferred velocity. The linear ``phi`` slows
-a field planner as its force falls, which the field does long before the goal.
+a field planner as its force falls, which the field does long before the goal. The followers
+in their formation slots add the leader's command to their own ([`Controller.carried`][]):
+their slots ``X_1 - D_i`` (eq. 2) move with the leader, so a follower in its slot has nothing
+left to correct, where without it a follower tracking a slot that moves at ``v_max`` would
+trail it by the braking distance ``v_max^2 / (2 brake a_max)`` and eq. 13's consensus term
+would hold the leader back to the followers' pace.
 """
 
 from __future__ import annotations
@@ -174,3 +179,43 @@ class Controller:
         ok = norm > 0
         scale[ok] = speed[ok] / norm[ok]
         return scale[:, None] * force
+
+    def carried(
+        self, u: Array, rho: Array, v_max: Array, a_max: Array | None, rigid: Array
+    ) -> Array:
+        """The ``cruise`` commands of the followers in their formation slots carried by the
+        leader's ``u_1``: the slot ``X_1 - D_i`` of eq. 2 moves with the leader.
+
+        Follower ``i`` (``rigid_i``: its offset is the formation's ``D_i``) flies
+        ``u_i + lambda u_1``, its own command first: ``lambda`` is the largest in ``[0, 1]``
+        keeping ``|u_i + lambda u_1| <= v_max``, and at most ``1 - rho_i / r``, fading to
+        none at the braking distance ``r = v_max^2 / (2 brake a_max)`` (``v_max approach``
+        without ``a_max``) from its slot, so a follower still finding its way to its slot
+        is not swept along the leader's way. A follower in a column on a route is not
+        carried: its place moves along the route, not with the leader (carried along the
+        route, columns stalled at corridor walls in tests of it).
+
+        Parameters
+        ----------
+        u
+            ``(n, d)`` the commands of [`cruise`][] (each at most ``v_max``), the leader's in
+            row 0 (kept).
+        rho
+            ``(n,)`` distances to the targets.
+        v_max, a_max
+            ``(n,)`` speed and acceleration bounds (``a_max`` may be ``None``).
+        rigid
+            ``(n,)`` whether each UAV's offset is the formation's.
+        """
+        w = np.where(rigid[:, None], u[0], 0.0)
+        uw = (u * w).sum(axis=1)
+        ww = (w * w).sum(axis=1)
+        room = np.maximum(v_max * v_max - (u * u).sum(axis=1), 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = np.where(ww > 0.0, (np.sqrt(uw * uw + ww * room) - uw) / ww, 0.0)
+        reach = v_max * self.approach if a_max is None else v_max * v_max / (2 * self.brake * a_max)
+        lam = np.minimum(np.minimum(lam, 1.0), np.maximum(1.0 - rho / reach, 0.0))
+        out = u.copy()
+        out[1:] = u[1:] + lam[1:, None] * w[1:]
+        return out
+

@@ -2,13 +2,14 @@
 file through gaps the formation does not fit. Not in the paper.
 
 The route ([`plan`][]) is the shortest obstacle-free path from the leader to its goal round
-the obstacles grown by the largest body radius and ``margin``
+the obstacles grown by the largest body radius and ``margin`` ([`margin`][])
 ([`swarmfield.model.routes.route`][]: the visibility graph in 2D, a grid search in 3D). Where
 the formation has followers, the route round the obstacles grown by the formation's radius
 (the largest ``|D_i|``) as well is taken when it is at most ``detour`` times as long: the
 formation fits everywhere along it. Otherwise the narrow route is flown and its stretches
-where the formation does not fit (a route point's clearance less than that wider growth) are
-the *column sections*.
+where the formation does not fit even squeezed (a route point's clearance less than the body
+radius, ``margin`` and `SQUEEZE` of the formation's radius: the consensus term and the
+separation let a formation close up that far) are the *column sections*.
 
 Each step ([`guide`][]) the leader's progress ``s`` along the route is the arc length of the
 nearest route point within ``2 lookahead`` ahead of the last progress (it never goes back),
@@ -25,15 +26,19 @@ largest body radius (tested every `HIDE_PERIOD` seconds) takes its column place 
 follows the route until it sees its slot.
 
 On a route the annealing escape rests (the route is the way out), and, with the safety filter
-on (``planner.safety``), the obstacle repulsion is left out of the resultant: the route goes
-round the obstacles and the filter keeps every body clear, while a repulsion pointing back at
-a gap's mouth would hold the formation in front of it (the narrow-passage minimum of
-potential fields). The field that remains is the attraction to the sub-goal, the consensus
-term and the UAV-UAV separation. Without the filter the repulsion stays: it is then all that
-keeps the bodies off the obstacles.
+on (``planner.safety``) in a world whose obstacles stand still, the obstacle repulsion is left
+out of the resultant: the route goes round the obstacles and the filter keeps every body
+clear, while a repulsion pointing back at a gap's mouth would hold the formation in front of
+it (the narrow-passage minimum of potential fields). The field that remains is the attraction
+to the sub-goal, the consensus term and the UAV-UAV separation. Without the filter the
+repulsion stays (it is then all that keeps the bodies off the obstacles), and so it does
+where obstacles move: the route is planned round them as they stand, and the repulsion is
+what turns a UAV away from one coming at it early enough for the filter's braking to
+suffice.
 
 The route is planned again, from the leader's position with the obstacles where they are then
-(moving ones as if they stood still), when the leader has not progressed ``progress`` along it
+(moving ones where they are and where they will be over the next `SWEEP` seconds,
+[`planning_world`][]), when the leader has not progressed ``progress`` along it
 for ``window`` seconds, and, in worlds whose obstacles move, when a route point within ``2
 lookahead`` ahead comes closer to an obstacle than the largest body radius (at most once every
 `BLOCKED_EVERY` of the window). Without a route (none exists, or the start is cut off), the
@@ -50,10 +55,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from swarmfield.model.geometry import World
 from swarmfield.model.routes import route
 
 if TYPE_CHECKING:
-    from swarmfield.model.geometry import World
     from swarmfield.model.scenario import Scenario
 
 #: Float settings of a guide (``gp``): lookahead, column spacing, the stall window in steps,
@@ -73,6 +78,15 @@ KEEP, REPLAN = 0, 1
 BLOCKED_SAMPLES = 16
 #: The blocked test replans at most once in this fraction of the stall window.
 BLOCKED_EVERY = 0.25
+#: Seconds ahead over which a route is planned round where moving obstacles will be, and the
+#: number of times sampled over it (besides the present).
+SWEEP, SWEEP_SAMPLES = 1.0, 4
+#: The formation squeezes (its consensus and separation give way) to this share of its radius
+#: before its followers file into a column.
+SQUEEZE = 0.5
+#: The default route margin with the safety filter on (scene units), and its share of ``rho0``
+#: without it ([`margin`][]).
+FILTERED_MARGIN, UNFILTERED_MARGIN = 0.1, 1.0 / 3.0
 #: Spacing of the samples that find the column sections, in units of the largest body radius.
 SECTION_STEP = 1.0
 
@@ -233,6 +247,18 @@ def formation_radius(offsets: np.ndarray) -> float:
     return float(np.linalg.norm(offsets, axis=1).max()) if offsets.shape[0] > 1 else 0.0
 
 
+def margin(scenario: Scenario) -> float:
+    """How far the route keeps from the obstacles beyond the largest body: ``margin``, or by
+    default 0.1 with the safety filter on and `UNFILTERED_MARGIN` of ``rho0`` without it
+    (the repulsion then stays in the field, and pushes a UAV off a route that grazes the
+    obstacles, into the local minima the route is there to avoid)."""
+    spec, p = scenario.planner.guidance, scenario.planner
+    assert spec is not None
+    if spec.margin is not None:
+        return spec.margin
+    return FILTERED_MARGIN if p.safety is not None else UNFILTERED_MARGIN * float(p.rho0)
+
+
 def settings(scenario: Scenario) -> np.ndarray:
     """The float settings ``gp`` of ``scenario``'s guidance (see the constants)."""
     spec, sim = scenario.planner.guidance, scenario.sim
@@ -242,7 +268,7 @@ def settings(scenario: Scenario) -> np.ndarray:
     spacing = spec.spacing
     if spacing is None:
         sep = scenario.planner.separation
-        gap = max(2.0 * spec.margin, 0.0 if sep is None else sep.radius)
+        gap = max(2.0 * margin(scenario), 0.0 if sep is None else sep.radius)
         spacing = 2.0 * float(scenario.radius.max()) + gap
     window = round(spec.window / sim.dt)
     gp = np.zeros(9)
@@ -258,14 +284,28 @@ def settings(scenario: Scenario) -> np.ndarray:
     return gp
 
 
-def plan(scenario: Scenario, world: World, start: np.ndarray, k: int) -> Route | None:
-    """The route from ``start`` to the leader's goal among ``world``'s obstacles as they
-    stand, with its column sections, and a fresh state at step ``k``; ``None`` without one."""
+def planning_world(world: World, t: float) -> World:
+    """The obstacles a route planned at time ``t`` goes round: where they are at ``t`` and,
+    for those that move, where they will be at each of `SWEEP_SAMPLES` times over the next
+    `SWEEP` seconds, so that a route round a moving obstacle passes behind it rather than
+    ahead along its way."""
+    if not world.moving:
+        return world
+    times = t + SWEEP * np.arange(SWEEP_SAMPLES + 1) / SWEEP_SAMPLES
+    snapshots = [world.translated(world.motion.displacement(float(u))) for u in times]
+    return World([shape for w in snapshots for shape in w.shapes], world.dim)
+
+
+def plan(scenario: Scenario, t: float, start: np.ndarray, k: int) -> Route | None:
+    """The route from ``start`` to the leader's goal round the obstacles of
+    [`planning_world`][] at time ``t``, with its column sections, and a fresh state at step
+    ``k``; ``None`` without one."""
     spec = scenario.planner.guidance
     assert spec is not None
+    world = planning_world(scenario.world, t)
     goal = scenario.formation_model.goal
     body = float(scenario.radius.max())
-    narrow = body + spec.margin
+    narrow = body + margin(scenario)
     P = route(world, start, goal, narrow)
     if P is None:
         return None
@@ -283,7 +323,7 @@ def plan(scenario: Scenario, world: World, start: np.ndarray, k: int) -> Route |
         points = np.empty((arc.size, P.shape[1]))
         for q, s in enumerate(arc):
             point_at(P, S_, float(s), points[q])
-        tight = world.clearance(points) < wide_margin - 1e-9
+        tight = world.clearance(points) < narrow + SQUEEZE * reach - 1e-9
         sections = _runs(arc, tight)
     gs = np.array([0.0, 0.0, float(k), -np.inf, 0.0])
     return Route(np.ascontiguousarray(P), S_, sections, settings(scenario), gs)
@@ -321,7 +361,7 @@ class Guide:
 
     def replan(self, k: int, t: float, world: World, X: np.ndarray, why: str) -> None:
         """Plan the route from the leader's position at step ``k`` (time ``t``)."""
-        self.route = plan(self.scenario, world, X[0], k)
+        self.route = plan(self.scenario, t, X[0], k)
         self.events.append(route_event(t, why, self.route))
 
     def update(

@@ -113,10 +113,12 @@ class FieldPlanner(Planner):
     def step(self, t: float, X: np.ndarray) -> Step:
         """Velocities at time ``t`` for positions ``X``, with the obstacles where they are at
         ``t``; with ``planner.separation`` the UAV-UAV repulsion joins the resultant before
-        smoothing; with ``planner.guidance`` the targets are the guide's."""
+        smoothing; with ``planner.guidance`` the targets are the guide's, and with the safety
+        filter too the repulsion is left out where no obstacle moves (see
+        [`swarmfield.method.guidance`][])."""
         self.steer(t, X)
         field = self.evaluate(X)
-        if self.guided and self.params.safety is not None:
+        if self.guided and self.params.safety is not None and not self.scenario.world.moving:
             resultant = field.attraction.copy()
         else:
             resultant = field.attraction + field.repulsion
@@ -129,6 +131,8 @@ class FieldPlanner(Planner):
         if self.controller.mode == "cruise":
             rho = np.linalg.norm(X - field.goals, axis=1)
             u = self.controller.cruise(force, rho, self.v_max, self.a_max)
+            rigid = (self.offsets == self.formation.offsets).all(axis=1)
+            u = self.controller.carried(u, rho, self.v_max, self.a_max, rigid)
         else:
             u = self.controller(force, self.gamma)
         if self.escape is not None and not self.guided:

@@ -471,8 +471,10 @@ class GuidanceSpec(Section):
     ([`swarmfield.method.guidance`][]). ``{}`` turns it on with these defaults. Not in the
     paper."""
 
-    margin: NonNegative = 0.1
-    """[m] the route keeps this far from the obstacles, beyond the largest body radius."""
+    margin: NonNegative | None = None
+    """[m] the route keeps this far from the obstacles, beyond the largest body radius;
+    ``null``: 0.1 with ``planner.safety`` on, ``rho0 / 3`` without it (the repulsion then
+    stays in the field and would push the UAVs off a route that grazes the obstacles)."""
     lookahead: Positive = 2.0
     """[m] the leader's target is the route point this far along the route beyond its own
     progress on it."""
@@ -482,7 +484,7 @@ class GuidanceSpec(Section):
     shortest, with the followers in a column where the formation does not fit."""
     spacing: Positive | None = None
     """[m] distance along the route between UAVs in the column; ``null``: twice the largest body
-    radius plus the larger of twice `margin` and the separation radius."""
+    radius plus the larger of twice the route's margin and the separation radius."""
     window: Positive = 2.0
     """[s] the route is planned again when the leader has not progressed `progress` along it
     for this long."""

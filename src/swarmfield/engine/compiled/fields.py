@@ -444,6 +444,48 @@ def cruise_row(f, rho, v_max_i, a_max_i, limit_a, fp, out):
 
 
 @inline
+def control(X, goals, force, gamma, v_max, a_max, fp, ip, u, change, offsets_k, offsets):
+    """Eq. 19 with a Table 1 controller, or the ``cruise`` controller with the followers in
+    their formation slots (``offsets_k`` the formation's ``offsets``) carried by the leader
+    ([`Controller.carried`][swarmfield.method.control.Controller.carried]), into ``u``;
+    ``change`` is scratch for one vector."""
+    n, d = X.shape
+    for i in range(n):
+        if ip[DIRECTION] == 2:
+            for a in range(d):
+                change[a] = X[i, a] - goals[i, a]
+            cruise_row(force[i], norm(change), v_max[i], a_max[i], ip[LIMIT_A], fp, u[i])
+        else:
+            control_row(force[i], gamma[i], ip, u[i])
+    if ip[DIRECTION] != 2:
+        return
+    for i in range(1, n):
+        rigid = True
+        for a in range(d):
+            rigid = rigid and offsets_k[i, a] == offsets[i, a]
+        if not rigid:
+            continue
+        uw, ww, uu = 0.0, 0.0, 0.0
+        for a in range(d):
+            uw += u[i, a] * u[0, a]
+            ww += u[0, a] * u[0, a]
+            uu += u[i, a] * u[i, a]
+        if ww <= 0.0:
+            continue
+        room = max(v_max[i] * v_max[i] - uu, 0.0)
+        lam = (np.sqrt(uw * uw + ww * room) - uw) / ww
+        if ip[LIMIT_A]:
+            reach = v_max[i] * v_max[i] / (2 * fp[BRAKE] * a_max[i])
+        else:
+            reach = v_max[i] * fp[APPROACH]
+        for a in range(d):
+            change[a] = X[i, a] - goals[i, a]
+        lam = min(min(lam, 1.0), max(1.0 - norm(change) / reach, 0.0))
+        for a in range(d):
+            u[i, a] = u[i, a] + lam * u[0, a]
+
+
+@inline
 def limit(v, cap):
     """Shorten ``v`` in place to at most ``cap`` in norm (as
     [`vehicle.limit_norm`][swarmfield.model.vehicle.limit_norm])."""

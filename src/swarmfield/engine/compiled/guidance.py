@@ -75,7 +75,7 @@ def replanned(
     carried over), with its event added to ``events``."""
     why = WHY[int(gd[INTS][REQUEST])]
     t = round(k * scenario.sim.dt, 12)
-    route = spec.plan(scenario, scenario.world.at(t), X[0], k)
+    route = spec.plan(scenario, t, X[0], k)
     events.append(spec.route_event(t, why, route))
     if route is not None and why == "blocked":
         route.gs[spec.LAST_BLOCKED] = k

@@ -42,7 +42,6 @@ from swarmfield.engine.compiled import safety as guard
 from swarmfield.engine.compiled.fields import (
     ALPHA,
     CHUNKS,
-    DIRECTION,
     DT,
     LIMIT_A,
     LIMIT_V,
@@ -59,8 +58,7 @@ from swarmfield.engine.compiled.fields import (
     STALL_WINDOW,
     STOP_ON_HIT,
     TOL,
-    control_row,
-    cruise_row,
+    control,
     field,
     field_scratch,
     fly,
@@ -214,19 +212,6 @@ def _overlaps(X, radii, reach, before, X_before):
     return new, first_i, first_j
 
 
-@lean
-def _control(X, goals, force, gamma, v_max, a_max, fp, ip, u, change):
-    """Eq. 19 with a Table 1 controller, or the ``cruise`` controller, into ``u``; ``change``
-    is scratch for one vector."""
-    for i in range(force.shape[0]):
-        if ip[DIRECTION] == 2:
-            for a in range(X.shape[1]):
-                change[a] = X[i, a] - goals[i, a]
-            cruise_row(force[i], norm(change), v_max[i], a_max[i], ip[LIMIT_A], fp, u[i])
-        else:
-            control_row(force[i], gamma[i], ip, u[i])
-
-
 @jit
 def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
          V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
@@ -307,7 +292,7 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
         cut = escape and esc.suspended(X, es, eip, lap, obs, keep, tmp)
         field(X, offsets_k, lap, keep, cut, obs, scr, fp, ip, h, tau, goals, clearance, in_zone,
               att, rep, resultant)  # fmt: skip
-        if guided and safe:  # on a route the filter, not the repulsion, keeps the bodies clear
+        if guided and safe and not moving:  # the filter, not the repulsion, keeps them clear
             for i in range(n):
                 for a in range(d):
                     resultant[i, a] = att[i, a]
@@ -330,7 +315,7 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
                     smoothed[i, a] = resultant[i, a]
             if ip[PLANNER] == 1:
                 counters[7] = 1
-        _control(X, goals, smoothed, gamma, v_max, a_max, fp, ip, u, change)
+        control(X, goals, smoothed, gamma, v_max, a_max, fp, ip, u, change, offsets_k, offsets)
         if escape and not guided:
             esc.update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts,
                        field_args, gamma, v_max, a_max, tmp)  # fmt: skip
@@ -574,7 +559,7 @@ def _prepare(
     routes: list[dict] = []
     route = None
     if p.guidance is not None:
-        route = guide_spec.plan(scenario, scenario.world.at(0.0), X[0], 0)
+        route = guide_spec.plan(scenario, 0.0, X[0], 0)
         routes.append(guide_spec.route_event(0.0, "start", route))
     args = (
         X, np.ascontiguousarray(f.goal), np.ascontiguousarray(f.offsets), laplacian, obs, fp, ip,

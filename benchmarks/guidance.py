@@ -7,7 +7,8 @@ tuned on, with the simulator's step guard off.
 Flies world ``0 .. worlds-1`` of ``seed`` of each family with the family defaults (the safety
 filter, guidance and the ``cruise`` controller on, the step guard off), collisions recorded
 rather than stopping the run, once per planner (``dsa-aapf``: the family default; ``orca``:
-``planner.name=orca``; ``unguided``: ``dsa-aapf`` with ``planner.guidance=null``). Prints per
+``planner.name=orca``; ``unguided``: ``dsa-aapf`` with ``planner.guidance=null``;
+``orca-unguided``: ``orca`` likewise). Prints per
 world and planner how many runs reached the goal, touched an obstacle, had two bodies overlap or
 stalled, the medians of ``t_end``, of the leader's path ratio and of the followers' formation
 error after the clutter, the routes planned, and for every pair of planners the median ratio of
@@ -47,6 +48,7 @@ PLANNERS: dict[str, list] = {
     "dsa-aapf": [],
     "orca": [("planner.name", "orca")],
     "unguided": [("planner.guidance", None)],
+    "orca-unguided": [("planner.name", "orca"), ("planner.guidance", None)],
 }
 
 
@@ -89,7 +91,7 @@ def rows_of(rows: list[dict], label: str, planner: str) -> list[dict]:
 
 
 def report(rows: list[dict], labels: list[str], planners: list[str]) -> None:
-    print(f"{'world':<9} {'planner':<9} {'reached':>7} {'hit':>4} {'overlap':>7} {'stalled':>7} "
+    print(f"{'world':<9} {'planner':<13} {'reached':>7} {'hit':>4} {'overlap':>7} {'stalled':>7} "
           f"{'t_end':>6} {'ratio':>6} {'error':>6} {'routes':>6} {'columns':>7}")  # fmt: skip
     for lab in labels:
         for p in planners:
@@ -98,7 +100,7 @@ def report(rows: list[dict], labels: list[str], planners: list[str]) -> None:
             mine = [r for r in mine if r["refused"] is None]
             won = [r for r in mine if r["reached"]]
             print(
-                f"{lab:<9} {p:<9} {len(won):>4}/{len(mine):<2} "
+                f"{lab:<9} {p:<13} {len(won):>4}/{len(mine):<2} "
                 f"{sum(r['hit'] for r in mine):>4} {sum(r['overlap'] for r in mine):>7} "
                 f"{sum(r['stalled'] for r in mine):>7} {median([r['t_end'] for r in won]):>6} "
                 f"{median([r['ratio'] for r in won]):>6} {median([r['error'] for r in won]):>6} "

@@ -281,8 +281,9 @@ def compare(
 ) -> None:
     """Fly every planner on the same shipped and generated worlds, side by side.
 
-    The variants are apf, aapf, dsa-aapf (with and without separation) and orca; the worlds an
-    open field, a crossing, a moving obstacle and generated traps.
+    The variants are apf, aapf, dsa-aapf (with and without separation, and under the cruise
+    controller) and orca, all with the safety filter and guidance (the traps without guidance);
+    the worlds an open field, a crossing, a moving obstacle and generated traps.
 
     Ctrl-C stops the batch within a second and keeps every finished run (in --out).
     """

@@ -6,8 +6,9 @@ gains, so the only difference is the planner. The first three worlds are the shi
 ``example-open``, ``example-crossing`` and ``example-moving`` scenarios (physical units, bodies
 of 0.2 m, 4 m/s, 8 m/s^2); the traps are [`swarmfield.studies.traps.trap_world`][] at the paper's
 scale with `TRAP_SETTINGS` added, so ORCA has its speed bound and every UAV a body. Every
-variant flies with the safety filter and guidance (`COMMON`) and without the simulator's step
-guard; ``+cruise`` is the ``+sep`` variant under the ``cruise`` controller.
+variant flies with the safety filter and guidance (`COMMON`; the traps without guidance,
+`TRAP_SETTINGS`) and without the simulator's step guard; ``+cruise`` is the ``+sep`` variant
+under the ``cruise`` controller.
 """
 
 from __future__ import annotations
@@ -41,14 +42,17 @@ VARIANTS: dict[str, tuple[str, ...]] = {
 COMMON = ("planner.safety={}", "planner.guidance={}")
 
 #: Added to every trap world: bodies, a speed bound above the field planners' median speed
-#: there (about 110 units/s), the separation of the ``+sep`` variant, and a barrier rate for
+#: there (about 110 units/s), the separation of the ``+sep`` variant, a barrier rate for
 #: the paper's scale, where a run lasts a fraction of a second (the default 5 per second,
-#: meant for metres and seconds, holds every UAV back there: docs/safety.md).
+#: meant for metres and seconds, holds every UAV back there: docs/safety.md), and no
+#: guidance: the traps are the paper's 4.3, its escape's test (with guidance's defaults,
+#: whose stall window of 2 s is the whole run there, ``dsa-aapf`` reached 30 of 38).
 TRAP_SETTINGS = (
     "uavs.radius=0.15",
     "uavs.v_max=200",
     "planner.separation={radius: 0.4, gain: 2}",
     "planner.safety={gamma: 100}",
+    "planner.guidance=null",
 )
 
 

@@ -1,4 +1,4 @@
-"""Engine benchmarks: ``python benchmarks/scale.py [--repeats N] [--quick]``.
+"""Engine benchmarks: ``python benchmarks/scale.py [--repeats N] [--quick] [--table]``.
 
 Prints, all measured in this run on this machine:
 
@@ -18,8 +18,9 @@ Prints, all measured in this run on this machine:
    vectorized here), n UAVs among m circles, planner ``aapf``, for the compiled engine, the
    numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
    fresh process per cell, imports included); runs of 200 steps (50 at n = 100,000), set-up
-   included. ORCA flies the same worlds with the circles as
-   32-gon RVO2 obstacles, up to n x m = 1e6 and for two steps;
+   included. ORCA flies the same worlds with the circles as 32-gon RVO2 obstacles and bodies
+   of `ORCA_BODY` (less where starts lie closer), up to n x m = 1e6 and for two steps
+   (``--table`` prints only items 4 and 5);
 5. the safety filter's cost in the compiled step (``--safety`` prints only this): microseconds
    per step with ``planner.safety: {}`` against without, at n = 5 (a forest world with the
    family's bodies and limits) and at n = m = 1,000 (the throughput world, 200 steps), and
@@ -49,6 +50,17 @@ SCENARIOS = HERE.parent / "src" / "swarmfield" / "scenarios"
 #: ORCA is measured up to this n x m, for two steps (its m 32-gon obstacles make a
 #: step slow).
 ORCA_LIMIT = 10**6
+#: Largest body radius of the UAVs ORCA flies (it refuses point bodies; the field engines fly
+#: points): less where random starts lie closer.
+ORCA_BODY = 0.05
+
+
+def orca_body(start: np.ndarray) -> float:
+    """The body radius for ORCA's UAVs: `ORCA_BODY`, or less so that no two starts overlap."""
+    from scipy.spatial import cKDTree
+
+    gap = cKDTree(start).query(start, k=2)[0][:, 1].min() if len(start) > 1 else np.inf
+    return float(min(ORCA_BODY, 0.45 * gap))
 
 
 def world(n: int, m: int, steps: int, seed: int = 0) -> dict:
@@ -96,6 +108,7 @@ def cell(n: int, m: int, engine: str, steps: int, repeats: int) -> dict:
     data = world(n, m, steps)
     if engine == "orca":
         data["planner"] = {"name": "orca"}
+        data["uavs"]["radius"] = orca_body(np.array(data["uavs"]["start"]))
     else:
         data["sim"]["engine"] = engine
     sc = scenario_from_dict(data)
@@ -297,6 +310,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="n and m up to 10,000")
     parser.add_argument("--cell", nargs=4, metavar=("N", "M", "ENGINE", "STEPS"))
     parser.add_argument("--safety", action="store_true", help="only the safety filter's cost")
+    parser.add_argument("--table", action="store_true",
+                        help="only the throughput table and the safety filter's cost")  # fmt: skip
     args = parser.parse_args()
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
@@ -310,7 +325,13 @@ def main() -> None:
     if args.safety:
         safety_cost(args.repeats)
         return
+    if not args.table:
+        engines(args)
+    throughput(args)
 
+
+def engines(args: argparse.Namespace) -> None:
+    """Items 1-3 of the module docstring."""
     from swarmfield.engine.compiled import loop as compiled
     from swarmfield.engine.loop import simulate_numpy
     from swarmfield.engine.simulate import simulate, simulate_batch
@@ -357,6 +378,9 @@ def main() -> None:
     traps(200 if not args.quick else 40, args.repeats)
     moving(40 if not args.quick else 10, args.repeats)
 
+
+def throughput(args: argparse.Namespace) -> None:
+    """Items 4 and 5 of the module docstring."""
     print(f"\n{'n':>7} {'m':>7} {'compiled':>10} {'numpy':>10} {'orca':>10} "
           f"{'compiled/numpy':>15} {'compiled/orca':>14} {'peak MiB c/n/o':>18}")  # fmt: skip
     top = 10_000 if args.quick else 100_000

@@ -18,12 +18,14 @@ sub-goal that moves ahead of it, so the attraction keeps pulling along the route
 straight at the goal. While the leader is within a column section (entered ``pre`` before
 it, left once the last follower is past it, and never within ``lookahead`` of the route's
 end), the followers re-slot into a column behind it on the route: follower of rank ``r``
-(ranked by ``|D_i|``, nearest first) takes the route point ``r spacing`` behind ``s``, as the
-offset ``D_i = X_1 - that point``, so the targets (eq. 2) and the consensus term (eq. 13) both
+(ranked by ``|D_i|``, nearest first) takes the route point ``r spacing`` behind ``s`` (while
+it is further back along the route than ``lookahead``, the point ``lookahead`` beyond its own
+nearest route point: it follows the route to its place), as the offset ``D_i = X_1 - that
+point``, so the targets (eq. 2) and the consensus term (eq. 13) both
 see the column; outside, the offsets are the formation's again and the followers re-form. A
 follower whose straight way to its slot ``X_1 - D_i`` comes closer to an obstacle than the
-largest body radius (tested every `HIDE_PERIOD` seconds) takes its column place anywhere: it
-follows the route until it sees its slot.
+largest body radius (tested every `HIDE_PERIOD` seconds) follows the route from its own
+nearest point, ``lookahead`` ahead, until it sees its slot.
 
 On a route the annealing escape rests (the route is the way out), and, with the safety filter
 on (``planner.safety``) in a world whose obstacles stand still, the obstacle repulsion is left
@@ -155,7 +157,11 @@ def guide(
     """One step of guidance at step ``k``: the leader's progress into ``gs``, its target into
     ``goal_out``, the offsets of the step (the formation's, or the column's) into
     ``offsets_out`` (the column's for every follower in a column section, and for each follower
-    flagged in ``hidden`` elsewhere) and the unit direction from the progress point to the
+    flagged in ``hidden`` elsewhere: in a column its place ``r spacing`` behind the leader's
+    progress, or, while it is further back than ``lookahead`` along the route, the route point
+    ``lookahead`` beyond its own nearest one, so that it follows the route round corners
+    instead of cutting them; a hidden follower outside a column follows the route so, up to
+    its end, until it sees its slot) and the unit direction from the progress point to the
     target into ``way_out`` (zero at the route's end); returns `REPLAN` when the leader has
     stalled on the route (its mark is then reset), else `KEEP`."""
     n, d = X.shape
@@ -184,7 +190,9 @@ def guide(
             offsets_out[i, a] = offsets[i, a]
     for i in range(1, n):
         if on or hidden[i]:
-            point_at(P, S_, s - ranks[i] * gp[SPACING], offsets_out[i])
+            place = s - ranks[i] * gp[SPACING] if on else end
+            own = nearest_along(P, S_, X[i], 0.0, max(place, 0.0))
+            point_at(P, S_, min(own + look, place), offsets_out[i])
             for a in range(d):
                 offsets_out[i, a] = X[0, a] - offsets_out[i, a]
     if s > gs[MARK] + gp[PROGRESS]:

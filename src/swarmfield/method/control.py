@@ -218,4 +218,3 @@ class Controller:
         out = u.copy()
         out[1:] = u[1:] + lam[1:, None] * w[1:]
         return out
-

@@ -152,7 +152,6 @@ def guide(
     gs: np.ndarray,
     goal_out: np.ndarray,
     offsets_out: np.ndarray,
-    way_out: np.ndarray,
 ) -> int:
     """One step of guidance at step ``k``: the leader's progress into ``gs``, its target into
     ``goal_out``, the offsets of the step (the formation's, or the column's) into
@@ -161,24 +160,15 @@ def guide(
     progress, or, while it is further back than ``lookahead`` along the route, the route point
     ``lookahead`` beyond its own nearest one, so that it follows the route round corners
     instead of cutting them; a hidden follower outside a column follows the route so, up to
-    its end, until it sees its slot) and the unit direction from the progress point to the
-    target into ``way_out`` (zero at the route's end); returns `REPLAN` when the leader has
-    stalled on the route (its mark is then reset), else `KEEP`."""
+    its end, until it sees its slot); returns `REPLAN` when the leader has stalled on the
+    route (its mark is then reset), else `KEEP`."""
     n, d = X.shape
     m = P.shape[0]
     end = S_[m - 1]
     look = gp[LOOKAHEAD]
     s = max(gs[S], nearest_along(P, S_, X[0], gs[S], gs[S] + 2.0 * look))
     gs[S] = s
-    point_at(P, S_, s, way_out)
     point_at(P, S_, s + look, goal_out)
-    length = 0.0
-    for a in range(d):
-        way_out[a] = goal_out[a] - way_out[a]
-        length += way_out[a] * way_out[a]
-    length = np.sqrt(length)
-    for a in range(d):
-        way_out[a] = way_out[a] / length if length > 0.0 else 0.0
     on = False
     if end - s > look:
         for c in range(sections.shape[0]):
@@ -364,10 +354,9 @@ class Guide:
         self.goal = self.formation.goal.copy()
         self.offsets = self.formation.offsets.copy()
         self._samples = np.empty((BLOCKED_SAMPLES, scenario.dim))
-        self.way = np.zeros(scenario.dim)
         self.hidden = np.zeros(scenario.n, dtype=np.bool_)
 
-    def replan(self, k: int, t: float, world: World, X: np.ndarray, why: str) -> None:
+    def replan(self, k: int, t: float, X: np.ndarray, why: str) -> None:
         """Plan the route from the leader's position at step ``k`` (time ``t``)."""
         self.route = plan(self.scenario, t, X[0], k)
         self.events.append(route_event(t, why, self.route))
@@ -381,13 +370,13 @@ class Guide:
         [`guide`][]), as the compiled engine does when it resumes after pausing for one."""
         if not self.planned:
             self.planned = True
-            self.replan(k, t, world, X, "start")
+            self.replan(k, t, X, "start")
         while self.route is not None:
             r = self.route
             if blocked_due(k, r.gp, r.gs):
                 blocked_samples(r.P, r.S, r.gp, r.gs, self._samples)
                 if (world.clearance(self._samples) < self.radius).any():
-                    self.replan(k, t, world, X, "blocked")
+                    self.replan(k, t, X, "blocked")
                     if self.route is not None:
                         self.route.gs[LAST_BLOCKED] = k
                     continue
@@ -395,9 +384,9 @@ class Guide:
                 slots = self.formation.targets(X)
                 self.hidden[1:] = ~world.segments_clear(X[1:], slots[1:], self.radius)
             code = guide(k, X, self.formation.offsets, r.P, r.S, r.sections, self.ranks,
-                         self.hidden, r.gp, r.gs, self.goal, self.offsets, self.way)  # fmt: skip
+                         self.hidden, r.gp, r.gs, self.goal, self.offsets)  # fmt: skip
             if code == REPLAN:
-                self.replan(k, t, world, X, "stalled")
+                self.replan(k, t, X, "stalled")
                 continue
             return self.goal, self.offsets
         return self.formation.goal, self.formation.offsets

@@ -11,8 +11,8 @@ replan.
 
 State travels as one tuple ([`state`][]): the route, its arc lengths, its column sections,
 the column ranks, the hidden-slot flags, the settings and state of
-[`guide`][swarmfield.method.guidance.guide], the step's leader target, offsets and route
-direction, the integers (on, the request) and scratch for the tests.
+[`guide`][swarmfield.method.guidance.guide], the step's leader target and offsets, the
+integers (on, the request) and scratch for the tests.
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ if TYPE_CHECKING:
     from swarmfield.model.scenario import Scenario
 
 #: Positions in the state tuple.
-(ROUTE, ARC, SECTIONS, RANKS, HIDDEN, GP, GS, GOAL, OFFSETS, WAY, INTS, SAMPLES,
- SLOT) = range(13)  # fmt: skip
+(ROUTE, ARC, SECTIONS, RANKS, HIDDEN, GP, GS, GOAL, OFFSETS, INTS, SAMPLES,
+ SLOT) = range(12)  # fmt: skip
 #: Positions in the integers: whether a route is flown, and the request to Python.
 ON, REQUEST = range(2)
 #: Requests: none, a replan because the route is blocked, or because the leader stalled.
@@ -63,7 +63,7 @@ def state(scenario: Scenario, route: spec.Route | None) -> tuple[np.ndarray, ...
     return (
         np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(S, dtype=float),
         np.ascontiguousarray(sections, dtype=float), spec.ranks(f.offsets),
-        np.zeros(n, dtype=np.bool_), gp, gs, f.goal.copy(), f.offsets.copy(), np.zeros(d), ints,
+        np.zeros(n, dtype=np.bool_), gp, gs, f.goal.copy(), f.offsets.copy(), ints,
         np.zeros((spec.BLOCKED_SAMPLES, d)), np.zeros((2, d)),
     )  # fmt: skip
 
@@ -86,10 +86,10 @@ def replanned(
 
 @lean
 def step(k, X, offsets, radius, obs, cell, buf, gd):
-    """Guidance at step ``k`` into the state's target, offsets and direction; ``False`` (with
+    """Guidance at step ``k`` into the state's target and offsets; ``False`` (with
     the request set) where a replan must come first."""
     P, S, sections, ranks, hidden, gp, gs = gd[0], gd[1], gd[2], gd[3], gd[4], gd[5], gd[6]
-    goal, offs, way, ints, samples, slot = gd[7], gd[8], gd[9], gd[10], gd[11], gd[12]
+    goal, offs, ints, samples, slot = gd[7], gd[8], gd[9], gd[10], gd[11]
     n, d = X.shape
     if spec.blocked_due(k, gp, gs):
         spec.blocked_samples(P, S, gp, gs, samples)
@@ -102,7 +102,7 @@ def step(k, X, offsets, radius, obs, cell, buf, gd):
             for a in range(d):
                 slot[0, a] = X[0, a] - offsets[i, a]
             hidden[i] = not segment_clear(X[i], slot[0], radius, obs, cell, buf, slot[1:2])
-    code = spec.guide(k, X, offsets, P, S, sections, ranks, hidden, gp, gs, goal, offs, way)
+    code = spec.guide(k, X, offsets, P, S, sections, ranks, hidden, gp, gs, goal, offs)
     if code == spec.REPLAN:
         ints[REQUEST] = STALLED
         return False

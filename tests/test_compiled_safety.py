@@ -151,3 +151,32 @@ def test_an_escape_that_does_not_leave_its_trap_is_caught_in_both_engines():
     _, spec = _same_events(scenario_from_dict(data))
     outcomes = {e["outcome"] for e in spec.events if e["kind"] == "escape"}
     assert "caught" in outcomes
+
+
+@pytest.mark.parametrize("a_max", [None, 8.0])
+def test_hundreds_of_uavs_filtered_on_the_threads_run_the_same(a_max):
+    """From ``PARALLEL_FROM`` UAVs on the filter runs in chunks on the threads: 300 UAVs among
+    circles and each other, each chunk alone, the same run as numpy's to 1e-9."""
+    rng = np.random.default_rng(11)
+    n = compiled.PARALLEL_FROM + 44
+    grid = np.stack(np.meshgrid(np.arange(18), np.arange(17)), -1).reshape(-1, 2)[:n]
+    start = 2.3 * grid + rng.uniform(-0.4, 0.4, size=(n, 2))  # no two starts within 1.4
+    circles = rng.uniform(0, 40, size=(150, 2))  # none within 0.7 of a start
+    circles = circles[np.min(np.linalg.norm(circles[:, None] - start[None], axis=2), 1) > 0.7]
+    uavs = {"start": start.tolist(), "radius": 0.1, "v_max": 4.0}
+    if a_max is not None:
+        uavs["a_max"] = a_max
+    data = {
+        "sim": {"dt": 0.01, "t_max": 0.5, "collision": "record"},
+        "uavs": uavs,
+        "formation": {
+            "goal": [200.0, 20.0],
+            "offsets": (start[0] - start).tolist(),
+            "edges": [[i, i + 1] for i in range(1, n)],
+        },
+        "obstacles": [{"circle": {"center": c, "radius": 0.3}} for c in circles.tolist()],
+        "planner": {"name": "aapf", "rho0": 2.0, "safety": {}},
+    }
+    sc = scenario_from_dict(data)
+    fast, _ = _same_events(sc)
+    assert fast.steps == 50

@@ -283,3 +283,21 @@ def test_no_shipped_scenario_leans_on_the_guard_and_the_papers_fly_unfiltered():
         assert "min_clearance" not in data["sim"] and data["planner"]["safety"] == {}
     assert "min_clearance" not in traps.BASE["sim"] and traps.BASE["planner"]["safety"] is None
     assert "planner.safety={}" in compare.COMMON
+
+
+@pytest.mark.parametrize("a_max", [None, 8.0])
+def test_an_obstacle_beyond_the_reach_cannot_bind_and_one_inside_can(a_max):
+    """The obstacles' reach is where a barrier starts to bind: an obstacle just beyond it
+    leaves every velocity of the speed bound allowed (so leaving it out changes nothing), one
+    just inside forbids flying straight at it at the bound."""
+    extra = {} if a_max is None else {"a_max": a_max}
+    sc = _scenario([[0.0, 0.0]], radius=0.2, v_max=4.0, **extra)
+    f = SafetyFilter(sc)
+    reach, apart = f._reach(np.zeros((1, 2)), 0.0)
+    assert apart > reach > f.margin + 0.2
+    for rho, binds in ((reach * (1 + 1e-6), False), (reach * (1 - 1e-3), True)):
+        h = rho - 0.2 - f.margin
+        bound = float(f._rate(np.array([h]), None if a_max is None else np.array([a_max]))[0])
+        # the barrier -n . u <= bound with n pointing from the obstacle to the UAV: flying
+        # straight at the obstacle at v_max is -n . u = v_max
+        assert (4.0 > bound) == binds

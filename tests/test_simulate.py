@@ -246,3 +246,22 @@ def test_the_recorded_velocity_is_the_one_flown_when_the_guard_shortens_a_step(e
     flown = np.linalg.norm(np.diff(r.X[:, 0], axis=0), axis=1) / np.diff(r.t)
     np.testing.assert_allclose(np.linalg.norm(r.u[:-1, 0], axis=1), flown, atol=1e-9)
     assert np.linalg.norm(r.u[-2, 0]) < 1e-6  # standing at the guard's floor
+
+
+def test_a_short_run_getting_under_way_is_not_taken_as_stalled():
+    """A forest world cut to 0.5 s: its UAVs accelerate from rest at ``a_max`` and cover less
+    than the stall's share of their way; the default window waits for them to get under way
+    (before, a quarter of ``t_max`` stopped the run as ``stalled`` at 0.12 s). A set window
+    still stalls it."""
+    from swarmfield.engine.loop import stall_window
+    from swarmfield.studies.worlds import generate
+
+    data = generate("forest", 0, 0)
+    data["sim"]["t_max"] = 0.5
+    data["sim"]["engine"] = "numpy"
+    sc = scenario_from_dict(data)
+    v, a = float(sc.limit("v_max").min()), float(sc.limit("a_max").min())
+    assert stall_window(sc) * sc.sim.dt >= v / a > sc.sim.t_max / 4
+    assert simulate(sc).status == "timeout"
+    data["sim"]["stall"] = {"window": 0.1}
+    assert simulate(scenario_from_dict(data)).status == "stalled"

@@ -99,11 +99,26 @@ def final_slots(scenario: Scenario) -> np.ndarray:
 
 
 def stall_window(scenario: Scenario) -> int:
-    """``sim.stall.window`` in steps (a quarter of ``t_max`` when it is not given; -1 off)."""
+    """``sim.stall.window`` in steps (-1 off). When it is not given: a quarter of ``t_max``
+    and, with ``uavs.v_max``, no less than the time to fly twice ``share`` of the farthest
+    UAV's distance to its final slot at the lowest ``v_max``, after reaching that speed at the
+    lowest ``a_max`` (so a short run is not taken as stalled while it gets under way)."""
     spec, sim = scenario.sim.stall, scenario.sim
     if spec is None:
         return -1
-    return max(1, round((sim.t_max / 4 if spec.window is None else spec.window) / sim.dt))
+    window = spec.window
+    if window is None:
+        window = sim.t_max / 4
+        v_max, a_max = scenario.limit("v_max"), scenario.limit("a_max")
+        if v_max is not None:
+            gap = scenario.start - final_slots(scenario)
+            far = float(np.sqrt(np.einsum("nd,nd->n", gap, gap)).max())
+            speed = float(v_max.min())
+            under_way = 2.0 * spec.share * far / speed
+            if a_max is not None:
+                under_way += speed / float(a_max.min())
+            window = max(window, under_way)
+    return max(1, round(window / sim.dt))
 
 
 def stalled_uavs(X: np.ndarray, final: np.ndarray, tol: float) -> str:

@@ -156,9 +156,7 @@ class Controller:
         scale[ok] = s(norm[ok]) * phi(norm[ok]) / norm[ok]
         return (gamma * scale)[:, None] * force
 
-    def cruise(
-        self, force: Array, rho: Array, v_max: Array, a_max: Array | None
-    ) -> Array:
+    def cruise(self, force: Array, rho: Array, v_max: Array, a_max: Array | None) -> Array:
         """``mode="cruise"``: ``u = min(v_max, rho / approach, sqrt(2 brake a_max rho))
         F'/||F'||`` (the braking term only with ``a_max``), zero where ``F'`` is.
 

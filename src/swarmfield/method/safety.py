@@ -31,7 +31,8 @@ pair's distance with both UAVs braking), so the barriers never ask for more than
 can give. With ``gamma dt <= 1`` (validation checks it) an Euler step keeps a non-negative barrier
 non-negative: exactly for a half-space, and for a pair because the distance is convex.
 
-Each UAV keeps at most ``max_barriers`` barriers, the nearest (smallest ``h``), within ``reach``.
+Each UAV keeps at most ``max_barriers`` barriers, the nearest (smallest ``h``), of the obstacles
+and bodies near enough for their barrier to bind (``reach``).
 The programme is solved exactly ([`project`][]): the optimum is the projection of ``u0`` on
 the intersection of at most ``d`` active constraints and, where the speed bound is active, the
 sphere; every such candidate is tried and the feasible one nearest ``u0`` is kept. Where none
@@ -143,6 +144,14 @@ def feasible(
     for a in range(u.shape[0]):
         uu += u[a] * u[a]
     return uu <= v_max * v_max * (1 + FEASIBLE_SLACK) + FEASIBLE_SLACK
+
+
+def _violated(u: np.ndarray, A: np.ndarray, b: np.ndarray, r: int) -> bool:
+    """Whether ``u`` breaks row ``r``, ``A[r] u > b[r]`` (without the slack)."""
+    s = 0.0
+    for a in range(u.shape[0]):
+        s += A[r, a] * u[a]
+    return s > b[r]
 
 
 def _try(
@@ -274,26 +283,34 @@ def project_into(
     for a in range(d):
         best[a] = 0.0
     cost = _subset(u0, A, b, k, v_max, scale, rows, 0, vw, sq, best, np.inf)
+    # Inside the speed bound the optimum's active set holds a row u0 violates (were they all
+    # kept, u0 itself would be the projection on them), so a set without one is skipped.
+    every = not _norm(u0) <= v_max
     for r0 in range(k):  # every active set of at most d rows, in lexicographic order
         rows[0] = r0
-        cost = _subset(u0, A, b, k, v_max, scale, rows, 1, vw, sq, best, cost)
+        any0 = every or _violated(u0, A, b, r0)
+        if any0:
+            cost = _subset(u0, A, b, k, v_max, scale, rows, 1, vw, sq, best, cost)
         if d < 2:
             continue
         for r1 in range(r0 + 1, k):
             rows[1] = r1
-            cost = _subset(u0, A, b, k, v_max, scale, rows, 2, vw, sq, best, cost)
+            any1 = any0 or _violated(u0, A, b, r1)
+            if any1:
+                cost = _subset(u0, A, b, k, v_max, scale, rows, 2, vw, sq, best, cost)
             if d < 3:
                 continue
             for r2 in range(r1 + 1, k):
                 rows[2] = r2
-                cost = _subset(u0, A, b, k, v_max, scale, rows, 3, vw, sq, best, cost)
+                if any1 or _violated(u0, A, b, r2):
+                    cost = _subset(u0, A, b, k, v_max, scale, rows, 3, vw, sq, best, cost)
     for a in range(d):
         out[a] = best[a]
     return bool(np.isfinite(cost))
 
 
 #: The functions of the programme, which the compiled engine compiles as they are.
-PROGRAMME = (_norm, slack_scale, feasible, _solve, _try, _along, _subset, project_into)
+PROGRAMME = (_norm, slack_scale, feasible, _violated, _solve, _try, _along, _subset, project_into)
 
 
 def project(
@@ -354,26 +371,29 @@ class SafetyFilter:
             rate = np.minimum(rate, np.sqrt(2.0 * self.brake * a * np.maximum(h, 0.0)))
         return rate
 
-    def _reach(self, u0: np.ndarray, obstacle_speed: float) -> float:
-        """How far a barrier can be and still bind: the gap a body closes on an obstacle (at
-        its speed bound, `uavs.v_max`, else twice its commanded speed, plus the obstacle's
-        speed) or on another body (twice that bound), over ``1 / gamma`` or, with ``a_max``,
-        over its braking distance at ``brake * a_max`` (both bodies braking for a pair), plus
-        the margin and two body radii; ``planner.safety.reach`` overrides it."""
+    def _reach(self, u0: np.ndarray, obstacle_speed: float) -> tuple[float, float]:
+        """How far an obstacle and another body can be and their barriers still bind: the gap
+        a body closes on an obstacle (at its speed bound, `uavs.v_max`, else twice its
+        commanded speed, plus the obstacle's speed) over ``1 / gamma`` or, with ``a_max``, over
+        its braking distance at ``brake * a_max``, plus the margin and a body radius; on
+        another body the same at twice the speed bound, both bodies braking, plus two radii.
+        An obstacle's barrier farther than its reach holds for every velocity the UAV may take,
+        so leaving it out changes nothing; ``planner.safety.reach`` overrides both."""
         if self.reach is not None:
-            return self.reach
+            return self.reach, self.reach
         own = (
             float(self.v_max.max())
             if self.v_max is not None
             else 2.0 * float(np.linalg.norm(u0, axis=1).max(initial=0.0))
         )
-        gap = 0.0
-        for speed, brakes in ((own + obstacle_speed, 1.0), (2.0 * own, 2.0)):
-            gap = max(gap, speed / self.gamma)
+        reach = []
+        for speed, bodies in ((own + obstacle_speed, 1.0), (2.0 * own, 2.0)):
+            gap = speed / self.gamma
             if self.a_max is not None:
-                decel = brakes * self.brake * float(self.a_max.min())
+                decel = bodies * self.brake * float(self.a_max.min())
                 gap = max(gap, speed * speed / (2.0 * decel))
-        return gap + self.margin + 2.0 * float(self.radius.max())
+            reach.append(gap + self.margin + bodies * float(self.radius.max()))
+        return reach[0], reach[1]
 
     def _obstacle_velocity(self, t: float) -> np.ndarray:
         """``(m, d)``: each obstacle's velocity over the step from ``t``, its displacement over
@@ -394,7 +414,7 @@ class SafetyFilter:
         n, d = X.shape
         v_obs = self._obstacle_velocity(t)
         speed = float(np.linalg.norm(v_obs, axis=1).max(initial=0.0))
-        reach = self._reach(u0, speed)
+        reach, apart_reach = self._reach(u0, speed)
         rows: list[list[tuple[float, np.ndarray, float]]] = [[] for _ in range(n)]
         world: World = self.world.at(t)
         if world.n_obstacles:
@@ -404,7 +424,7 @@ class SafetyFilter:
             bound = self._rate(h, a) - np.einsum("pd,pd->p", c.normal, v_obs[c.obstacle])
             for k in range(c.uav.shape[0]):
                 rows[c.uav[k]].append((float(h[k]), -c.normal[k], float(bound[k])))
-        i, j = pairs_within(X, reach)
+        i, j = pairs_within(X, apart_reach)
         apart = np.linalg.norm(X[i] - X[j], axis=1) > 0  # a coincident pair has no direction
         i, j = i[apart], j[apart]
         if i.size:

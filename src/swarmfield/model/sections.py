@@ -92,7 +92,9 @@ class StallSpec(Section):
     ``{}`` on with these defaults. Not in the paper."""
 
     window: Positive | None = None
-    """[s] how long without progress makes a stall; ``null``: a quarter of `t_max`."""
+    """[s] how long without progress makes a stall; ``null``: a quarter of `t_max`, and with
+    `uavs.v_max` no less than the time to get under way (to fly twice `share` of the farthest
+    UAV's distance to its slot at the lowest `v_max`, after reaching that speed at `a_max`)."""
     fraction: Annotated[float, Field(gt=0, lt=1)] = 0.9
     """[-] a UAV progresses when its distance beyond `tol` falls to this part of its mark (0.9:
     a tenth closer), the rule near the end ..."""
@@ -457,10 +459,11 @@ class SafetySpec(Section):
     """[-] with `uavs.a_max`, the fraction of it the braking margin plans with: a body
     approaches no faster than it can stop within the gap at `brake * a_max`."""
     reach: Positive | None = None
-    """[m] the barriers a UAV takes into account lie within this distance; ``null``: the gap a
-    body closes on an obstacle (at its speed bound, `uavs.v_max`, else twice its commanded
-    speed, plus the fastest obstacle's) or on another body (twice the bound), over `1 / gamma`
-    or, with `uavs.a_max`, over its braking distance, plus the margin and two body radii."""
+    """[m] the barriers a UAV takes into account lie within this distance; ``null``: as far as
+    a barrier can bind, for an obstacle the gap a body closes on it (at its speed bound,
+    `uavs.v_max`, else twice its commanded speed, plus the fastest obstacle's) over `1 / gamma`
+    or, with `uavs.a_max`, over its braking distance, plus the margin and a body radius; for
+    another body the same at twice the bound, plus two body radii."""
     max_barriers: Annotated[int, Field(ge=1, le=64)] = 12
     """[-] most barriers (the nearest) one UAV's programme holds."""
 

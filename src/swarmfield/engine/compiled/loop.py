@@ -48,6 +48,7 @@ from swarmfield.engine.compiled.fields import (
     MAX_STEP,
     MAX_STEPS,
     MIN_CLEAR,
+    PARALLEL,
     PLANNER,
     RECORD_EVERY,
     SEP_GAIN,
@@ -237,7 +238,8 @@ def _run(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max,
     cell = np.zeros(3, dtype=np.int64)
     tmp = esc.probe(cell, scr[1][0], n, d)
     keep = np.ones(lap[1].shape[0], dtype=np.bool_)
-    sscr = guard.scratch(n, d, max(sf[guard.INTS][guard.KEEP], 1), n_obstacles(obs))
+    sscr = guard.scratch(n, d, max(sf[guard.INTS][guard.KEEP], 1), n_obstacles(obs),
+                         ip[CHUNKS] if n >= ip[PARALLEL] else 1)  # fmt: skip
     _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_max, lo, hi, path,
            V, smoothed, inside_before, crossed, X_before, counters, reals, rec_k, rec_X, rec_u,
            rec_force, rec_goals, rec_zone, es, efp, eip, starts, mo, sf, st, gd, k_stop, ws, scr,
@@ -320,7 +322,8 @@ def _steps(X, goal, offsets, lap, obs, fp, ip, gamma, h, tau, radii, v_max, a_ma
             esc.update(k, X, goal, goals, in_zone, att, rep, others, u, es, efp, eip, starts,
                        field_args, gamma, v_max, a_max, tmp)  # fmt: skip
         if safe:
-            guard.step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, sf, sscr)
+            guard.step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, clearance, sf,
+                       sscr, n >= ip[PARALLEL])  # fmt: skip
         for i in range(n):
             fly(u, V, i, v_max, a_max, dt, limit_v, limit_a, change)
             if limit_a:

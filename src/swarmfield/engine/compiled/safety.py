@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from swarmfield.engine.compiled.fields import fly, limit
+from swarmfield.engine.compiled.fields import _parallel, _prange, fly, limit
 from swarmfield.engine.compiled.motion import TIMES, _shift
 from swarmfield.engine.compiled.shapes import (
     BOX,
@@ -32,13 +32,14 @@ from swarmfield.engine.compiled.shapes import (
     GRIDI,
     PPTR,
     R_MAX,
+    STARTS,
     box_normal,
     box_rho,
+    cell_items,
     cell_of,
     centre_gap,
     circle_normal,
     edge_gap,
-    gather,
     inline,
     jit,
     lean,
@@ -107,22 +108,23 @@ def events(sf: tuple[np.ndarray, ...], dt: float) -> list[dict[str, Any]]:
 
 
 @jit
-def scratch(n, d, keep, m):
+def scratch(n, d, keep, m, chunks):
     """Scratch of [`step`][]: the kept barriers' gaps ``(n, keep)``, rows ``(n, keep, d)``,
-    bounds ``(n, keep)`` and counts ``(n,)``; the obstacles' velocities ``(m, d)``; an
-    obstacle buffer and a grid cell; the filter's vectors ``(4, d)`` (rows named below), the
-    programme's three arrays ([`programme_scratch`][swarmfield.method.safety.programme_scratch]),
-    shifted bounds ``(keep,)``, the UAVs' grid (``_bin``) and a UAV buffer ``(n,)``."""
-    bins = (
-        np.zeros(4), np.ones(3, dtype=np.int64), np.zeros(n, dtype=np.int64),
-        np.zeros(n, dtype=np.int64), np.zeros(max(64, 4 * n) + 1, dtype=np.int64),
-    )  # fmt: skip
+    bounds ``(n, keep)`` and counts ``(n,)``; the obstacles' velocities ``(m, d)``; then, one
+    per chunk of UAVs (``chunks``, for the threads), an obstacle buffer, a grid cell, the
+    filter's vectors ``(4, d)`` (rows named below), the programme's three arrays
+    ([`programme_scratch`][swarmfield.method.safety.programme_scratch]), shifted bounds
+    ``(keep,)`` and a UAV buffer ``(n,)``; each UAV's answer (whether a safe velocity
+    exists); the five arrays of the UAVs' grid (``_bin``)."""
     return (
         np.empty((n, keep)), np.empty((n, keep, d)), np.empty((n, keep)),
         np.zeros(n, dtype=np.int64), np.zeros((max(m, 1), d)),
-        np.zeros(max(m, 1), dtype=np.int64), np.zeros(3, dtype=np.int64), np.zeros((4, d)),
-        np.zeros((5 + d, d)), np.zeros((10, 3)), np.zeros(3, dtype=np.int64), np.zeros(keep),
-        bins, np.zeros(n, dtype=np.int64),
+        np.zeros((chunks, max(m, 1)), dtype=np.int64), np.zeros((chunks, 3), dtype=np.int64),
+        np.zeros((chunks, 4, d)), np.zeros((chunks, 5 + d, d)), np.zeros((chunks, 10, 3)),
+        np.zeros((chunks, 3), dtype=np.int64), np.zeros((chunks, keep)),
+        np.zeros((chunks, n), dtype=np.int64), np.zeros(n, dtype=np.bool_),
+        np.zeros(4), np.ones(3, dtype=np.int64), np.zeros(n, dtype=np.int64),
+        np.zeros(n, dtype=np.int64), np.zeros(max(64, 4 * n) + 1, dtype=np.int64),
     )  # fmt: skip
 
 
@@ -181,11 +183,40 @@ def _dot_v(normal, v_obs, j):
 
 
 @inline
+def _near_cells(X, i, gridf, gridi, cell, far, buf):
+    """The obstacles of the grid cells around ``cell`` (``X[i]``'s) that come within ``far``
+    of ``X[i]`` (the box of each cell measured), into ``buf``; how many (in cell order)."""
+    d = X.shape[1]
+    size = gridf[CELL]
+    rings = int(far / size) + 1
+    dims = gridi[:STARTS]
+    slack = 1e-9 * (1.0 + far + size)  # for centres binned a rounding off their cell's box
+    for a in range(d):
+        slack += 1e-9 * abs(X[i, a])
+    far2 = (far + slack) * (far + slack)
+    count = 0
+    for x in range(max(cell[0] - rings, 0), min(cell[0] + rings, dims[0] - 1) + 1):
+        for y in range(max(cell[1] - rings, 0), min(cell[1] + rings, dims[1] - 1) + 1):
+            for z in range(max(cell[2] - rings, 0), min(cell[2] + rings, dims[2] - 1) + 1):
+                box2 = 0.0  # the squared distance from X[i] to the cell's box
+                for a in range(d):
+                    c = x if a == 0 else (y if a == 1 else z)
+                    low = gridf[a] + c * size
+                    q = max(low - X[i, a], X[i, a] - (low + size), 0.0)
+                    box2 += q * q
+                if box2 > far2:
+                    continue
+                count = cell_items(gridi, (x * dims[1] + y) * dims[2] + z, buf, count)
+    return count
+
+
+@inline
 def _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf, cell, normal):
     """UAV ``i``'s obstacle barriers (every element within ``reach``) into ``top``."""
     top_h, top_a, top_b, count = top
     gamma, margin, brake = sr[GAMMA], sr[MARGIN], sr[BRAKE]
     keep = top_h.shape[1]
+    d = X.shape[1]
     a_i = a_max[i] if limit_a else -1.0
     circ, box, edge, ptr = obs[CIRC], obs[BOX], obs[EDGE], obs[PPTR]
     gridf, gridi = obs[GRIDF], obs[GRIDI]
@@ -202,16 +233,21 @@ def _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf,
         for j in range(found):
             buf[j] = j
     else:  # the cells whose obstacles' centres can be within reach plus the largest radius
-        rings = int((reach + gridf[R_MAX]) / gridf[CELL]) + 1
-        found = gather(gridi, cell, -rings, buf)
+        found = _near_cells(X, i, gridf, gridi, cell, reach + gridf[R_MAX], buf)
     kept = 0  # those within reach, then in the order numpy visits them
     for e in range(found):
         j = buf[e]
-        rho = (
-            centre_gap(X, i, circ, j) - circ[j, X.shape[1]]
-            if j < mc
-            else box_rho(X, i, box, j - mc)
-        )
+        if j < mc:
+            s2 = 0.0
+            for a in range(d):
+                g = X[i, a] - circ[j, a]
+                s2 += g * g
+            far = (reach + circ[j, d]) * (1.0 + 1e-9)
+            if s2 > far * far:  # surely beyond reach, without the square root
+                continue
+            rho = np.sqrt(s2) - circ[j, d]
+        else:
+            rho = box_rho(X, i, box, j - mc)
         if rho < reach:
             buf[kept] = j
             kept += 1
@@ -220,7 +256,7 @@ def _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf,
     for e in range(kept):
         j = buf[e]
         if j < mc:
-            rho = centre_gap(X, i, circ, j) - circ[j, X.shape[1]]
+            rho = centre_gap(X, i, circ, j) - circ[j, d]
             circle_normal(X, i, circ, j, centre_gap(X, i, circ, j), normal)
         else:
             rho = box_rho(X, i, box, j - mc)
@@ -319,8 +355,8 @@ def _neighbours(X, i, reach, bins, out):
 
 
 @inline
-def _pair_rows(X, reach, radii, a_max, limit_a, sr, V, top, gap, bins, near):
-    """Each UAV's halves of its pairs within ``reach``
+def _pair_rows(me, X, reach, radii, a_max, limit_a, sr, V, top, gap, bins, near):
+    """UAV ``me``'s halves of its pairs within ``reach``
     ([`SafetyFilter.barriers`][swarmfield.method.safety.SafetyFilter.barriers]) into
     ``top``, by the other UAV's index (as numpy meets them in the pairs' lexicographic
     order); a pair's figures are computed from its lower index, as numpy computes them."""
@@ -328,29 +364,26 @@ def _pair_rows(X, reach, radii, a_max, limit_a, sr, V, top, gap, bins, near):
     gamma, margin, brake = sr[GAMMA], sr[MARGIN], sr[BRAKE]
     keep = top_h.shape[1]
     d = X.shape[1]
-    _bin(X, reach, bins)
-    for me in range(X.shape[0]):
-        for e in range(_neighbours(X, me, reach, bins, near)):
-            i, j = min(me, near[e]), max(me, near[e])
-            for a in range(d):
-                gap[a] = X[i, a] - X[j, a]
-            rho = norm(gap)
-            if not rho > 0:  # a coincident pair has no direction to part along
-                continue
-            D = radii[i] + radii[j] + margin
-            rate = gamma * (rho * rho - D * D)
-            if limit_a:
-                stop = np.sqrt(2 * brake * (a_max[i] + a_max[j]) * max(rho - D, 0))
-                rate = min(rate, 2 * rho * stop)
-            rel, own = 0.0, 0.0
-            for a in range(d):
-                rel += gap[a] * (V[i, a] - V[j, a])
-                own += gap[a] * V[me, a]
-            closing = -2.0 * rel
-            half = (rate - closing) / 2.0
-            factor = -2.0 if me == i else 2.0
-            _insert(top_h, top_a, top_b, count, me, keep, rho - D, factor, gap,
-                    factor * own + half)  # fmt: skip
+    for e in range(_neighbours(X, me, reach, bins, near)):
+        i, j = min(me, near[e]), max(me, near[e])
+        for a in range(d):
+            gap[a] = X[i, a] - X[j, a]
+        rho = norm(gap)
+        if not rho > 0:  # a coincident pair has no direction to part along
+            continue
+        D = radii[i] + radii[j] + margin
+        rate = gamma * (rho * rho - D * D)
+        if limit_a:
+            stop = np.sqrt(2 * brake * (a_max[i] + a_max[j]) * max(rho - D, 0))
+            rate = min(rate, 2 * rho * stop)
+        rel, own = 0.0, 0.0
+        for a in range(d):
+            rel += gap[a] * (V[i, a] - V[j, a])
+            own += gap[a] * V[me, a]
+        closing = -2.0 * rel
+        half = (rate - closing) / 2.0
+        factor = -2.0 if me == i else 2.0
+        _insert(top_h, top_a, top_b, count, me, keep, rho - D, factor, gap, factor * own + half)
 
 
 @inline
@@ -364,12 +397,12 @@ def _project(u0, A, b, k, v_max, vw, sq, rows, out):
     return project(u0, A, b, k, v_max, vw, sq, rows, out)
 
 
-@lean
+@inline
 def _reach(u0, sr, v_max, a_max, radii, limit_v, limit_a, speed):
-    """How far a barrier can be and still bind
+    """How far an obstacle and another body can be and their barriers still bind
     ([`SafetyFilter._reach`][swarmfield.method.safety.SafetyFilter._reach])."""
     if sr[REACH] >= 0:
-        return sr[REACH]
+        return sr[REACH], sr[REACH]
     n = u0.shape[0]
     own = 0.0
     for i in range(n):
@@ -380,49 +413,45 @@ def _reach(u0, sr, v_max, a_max, radii, limit_v, limit_a, speed):
     for i in range(n):
         a_min = min(a_min, a_max[i])
         r_max = max(r_max, radii[i])
-    gap = 0.0
+    obstacles, pairs = 0.0, 0.0
     for pair in range(2):
         closing = own + speed if pair == 0 else 2.0 * own
-        gap = max(gap, closing / sr[GAMMA])
+        gap = closing / sr[GAMMA]
         if limit_a:
             decel = (1.0 + pair) * sr[BRAKE] * a_min
             gap = max(gap, closing * closing / (2.0 * decel))
-    return gap + sr[MARGIN] + 2.0 * r_max
+        if pair == 0:
+            obstacles = gap + sr[MARGIN] + r_max
+        else:
+            pairs = gap + sr[MARGIN] + 2.0 * r_max
+    return obstacles, pairs
 
 
 @lean
-def step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, sf, scr):
-    """Filter the planner's velocities ``u`` ``(n, d)`` at step ``k`` in place
-    ([`SafetyFilter.filter`][swarmfield.method.safety.SafetyFilter.filter]): the safe
-    velocity nearest each, braking where none exists (an event at the start of each such
-    stretch)."""
-    n, d = X.shape
-    sr, si, V, infeasible, ev = sf
+def _rows(lo, hi, ch, k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach,
+          apart, pairs, sf, scr):  # fmt: skip
+    """UAVs ``lo`` to ``hi``'s barriers (obstacles within ``reach``, looked for only where the
+    UAV's clearance ``clear`` is not beyond it; with ``pairs`` the other UAVs within ``apart``)
+    and safe velocities (into ``u``, each UAV's answer into the
+    scratch), with chunk ``ch``'s scratch: each UAV alone, so the chunks may run on any
+    thread in any order."""
+    d = X.shape[1]
+    sr, V = sf[REALS], sf[LAST]
     top = (scr[0], scr[1], scr[2], scr[3])
-    v_obs, buf, cell, own = scr[4], scr[5], scr[6], scr[7]
-    vw, sq, rows, sub_b = scr[8], scr[9], scr[10], scr[11]
-    top_a, top_b, count = scr[1], scr[2], scr[3]
+    top_a, top_b, count, v_obs = scr[1], scr[2], scr[3], scr[4]
+    buf, cell, own = scr[5][ch], scr[6][ch], scr[7][ch]
+    vw, sq, rows, sub_b = scr[8][ch], scr[9][ch], scr[10][ch], scr[11][ch]
+    near, answer = scr[12][ch], scr[13]
+    u0, out, normal = own[U0], own[OUT], own[ROW]
     m = n_obstacles(obs)
-    speed = 0.0
-    if mo[TIMES].shape[0] > 0:
-        t0, t1 = mo[TIMES][k], mo[TIMES][k + 1]
-        for j in range(m):
-            for a in range(d):
-                v_obs[j, a] = (_shift(mo, j, a, t1) - _shift(mo, j, a, t0)) / dt
-            speed = max(speed, norm(v_obs[j]))
-    else:
-        v_obs[:] = 0.0
-    reach = _reach(u, sr, v_max, a_max, radii, limit_v, limit_a, speed)
-    count[:] = 0
-    normal = own[ROW]
-    if m > 0:
-        for i in range(n):
+    for i in range(lo, hi):
+        count[i] = 0
+        if m > 0 and not clear[i] > reach * (1.0 + 1e-9) + 1e-12:
             _obstacle_rows(X, i, obs, v_obs, reach, radii, a_max, limit_a, sr, top, buf, cell,
                            normal)  # fmt: skip
-    if n >= 2 and reach > 0:
-        _pair_rows(X, reach, radii, a_max, limit_a, sr, V, top, own[GAP], scr[12], scr[13])
-    u0, out = own[U0], own[OUT]
-    for i in range(n):
+        if pairs:
+            _pair_rows(i, X, apart, radii, a_max, limit_a, sr, V, top, own[GAP], scr[14:19],
+                       near)  # fmt: skip
         if limit_v:
             limit(u[i], v_max[i])
         for a in range(d):
@@ -447,6 +476,54 @@ def step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, sf, scr):
             ok = _project(u0, top_a[i], top_b[i], kept, cap, vw, sq, rows, out)
             for a in range(d):
                 u[i, a] = out[a]
+        answer[i] = ok
+
+
+@_parallel
+def _chunks(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach, apart, pairs,
+            sf, scr):  # fmt: skip
+    """`_rows` over the chunks of ``scr``, in parallel."""
+    n = X.shape[0]
+    chunks = scr[5].shape[0]
+    for ch in _prange(chunks):
+        _rows(ch * n // chunks, (ch + 1) * n // chunks, ch, k, X, u, radii, v_max, a_max,
+              limit_v, limit_a, dt, obs, clear, reach, apart, pairs, sf, scr)  # fmt: skip
+
+
+@lean
+def step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, clear, sf, scr, parallel):
+    """Filter the planner's velocities ``u`` ``(n, d)`` at step ``k`` in place
+    ([`SafetyFilter.filter`][swarmfield.method.safety.SafetyFilter.filter]): the safe
+    velocity nearest each, braking where none exists (an event at the start of each such
+    stretch). ``clear`` holds each UAV's clearance (the field's, to the bit the distances the
+    filter measures), so a UAV clear beyond the obstacles' reach skips looking for them; with
+    ``parallel``, the UAVs in the chunks of ``scr`` over the threads."""
+    n, d = X.shape
+    sr, si, V, infeasible, ev = sf
+    v_obs = scr[4]
+    m = n_obstacles(obs)
+    speed = 0.0
+    if mo[TIMES].shape[0] > 0:
+        t0, t1 = mo[TIMES][k], mo[TIMES][k + 1]
+        for j in range(m):
+            for a in range(d):
+                v_obs[j, a] = (_shift(mo, j, a, t1) - _shift(mo, j, a, t0)) / dt
+            speed = max(speed, norm(v_obs[j]))
+    else:
+        v_obs[:] = 0.0
+    reach, apart = _reach(u, sr, v_max, a_max, radii, limit_v, limit_a, speed)
+    pairs = n >= 2 and apart > 0
+    if pairs:
+        _bin(X, apart, scr[14:19])
+    if parallel:
+        _chunks(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach, apart,
+                pairs, sf, scr)  # fmt: skip
+    else:
+        _rows(0, n, 0, k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach,
+              apart, pairs, sf, scr)  # fmt: skip
+    answer, out = scr[13], scr[7][0][OUT]
+    for i in range(n):
+        ok = answer[i]
         if not ok and not infeasible[i]:
             row = si[N_EVENTS]
             ev[row, 0], ev[row, 1] = i, k

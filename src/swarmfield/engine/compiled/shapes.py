@@ -305,7 +305,6 @@ def gather(gridi, c, ring, buf):
     0: the cell itself; a negative ``-r``: every cell within ``r``, -1 the 3^d cells around
     it), into ``buf``; how many."""
     dims = gridi[:STARTS]
-    items = STARTS + dims[0] * dims[1] * dims[2] + 1  # where the obstacle indices begin
     reach = -ring if ring < 0 else ring
     count = 0
     for x in range(max(c[0] - reach, 0), min(c[0] + reach, dims[0] - 1) + 1):
@@ -313,10 +312,20 @@ def gather(gridi, c, ring, buf):
             for z in range(max(c[2] - reach, 0), min(c[2] + reach, dims[2] - 1) + 1):
                 if ring >= 0 and max(abs(x - c[0]), abs(y - c[1]), abs(z - c[2])) != ring:
                     continue
-                cell = STARTS + (x * dims[1] + y) * dims[2] + z
-                for e in range(gridi[cell], gridi[cell + 1]):
-                    buf[count] = gridi[items + e]
-                    count += 1
+                count = cell_items(gridi, (x * dims[1] + y) * dims[2] + z, buf, count)
+    return count
+
+
+@inline
+def cell_items(gridi, cell, buf, count):
+    """The obstacles of grid cell ``cell`` (flat index) into ``buf`` after its first ``count``;
+    how many it then holds."""
+    dims = gridi[:STARTS]
+    items = STARTS + dims[0] * dims[1] * dims[2] + 1  # where the obstacle indices begin
+    start = STARTS + cell
+    for e in range(gridi[start], gridi[start + 1]):
+        buf[count] = gridi[items + e]
+        count += 1
     return count
 
 

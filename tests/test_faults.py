@@ -19,7 +19,8 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import interrupt_command, make
-from swarmfield.cli import app, runs
+from swarmfield.cli import app
+from swarmfield.engine import simulate as engine_simulate
 from swarmfield.engine.simulate import simulate
 from swarmfield.errors import RunFolderError
 from swarmfield.io.folders import MARKER
@@ -35,7 +36,7 @@ def _no_simulation(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the simulation ran before the output was checked")
 
-    monkeypatch.setattr(runs, "simulate", refuse)
+    monkeypatch.setattr(engine_simulate, "simulate", refuse)  # runs imports it when it runs
 
 
 @pytest.mark.parametrize(
@@ -87,7 +88,7 @@ def test_an_internal_error_is_one_line_and_exit_3_and_debug_shows_it(tmp_path, m
     def boom(*args, **kwargs):
         raise RuntimeError("something\nbroke")
 
-    monkeypatch.setattr(runs, "simulate", boom)
+    monkeypatch.setattr(engine_simulate, "simulate", boom)  # runs imports it when it runs
     res = runner.invoke(app, ["run", GROUP3])
     assert res.exit_code == 3
     lines = res.output.strip().splitlines()
@@ -101,7 +102,7 @@ def test_ctrl_c_in_a_run_writes_nothing(tmp_path, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(runs, "simulate", interrupted)
+    monkeypatch.setattr(engine_simulate, "simulate", interrupted)  # runs imports it when it runs
     res = runner.invoke(app, ["run", GROUP3, "--out", str(tmp_path / "run")])
     assert res.exit_code == 130 and "interrupted: nothing was written" in res.output
     assert list(tmp_path.iterdir()) == []

@@ -69,6 +69,19 @@ def _flag_type(self: typer.core.TyperOption, ctx: Any) -> str | None:
 
 
 typer.core.TyperOption.display_type_rich = _flag_type  # type: ignore[method-assign]
+_typer_process_value = typer.core.TyperOption.process_value
+
+
+def _unset_flag(self: typer.core.TyperOption, ctx: Any, value: Any) -> Any:
+    """A flag not given (``None``: the group's ``--help`` and ``--show-completion`` when a
+    command is named) stays ``None``, as typer's coercion leaves it, without building that
+    coercion first (it imports pydantic, which no command's help needs)."""
+    if value is None and self.is_flag and not (self.multiple or self.required):
+        return value if self.callback is None else self.callback(ctx, self, value)
+    return _typer_process_value(self, ctx, value)
+
+
+typer.core.TyperOption.process_value = _unset_flag  # type: ignore[method-assign]
 
 app = typer.Typer(
     cls=_OneLineErrors,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.markup import escape
@@ -26,9 +26,15 @@ from swarmfield.cli.app import (
 )
 from swarmfield.errors import OptionError
 from swarmfield.io.folders import check_file, check_target, staged
-from swarmfield.method.planners import PLANNERS
-from swarmfield.results.result import Result
-from swarmfield.studies.reproduce import EXPERIMENTS, Comparison, error_summary, run_experiment
+
+if TYPE_CHECKING:
+    from swarmfield.results.result import Result
+    from swarmfield.studies.reproduce import Comparison
+
+#: The names of [`swarmfield.studies.reproduce.EXPERIMENTS`][], for the help of ``reproduce``
+#: (the experiments' module loads the engine, which no command's help needs; the tests check
+#: the names against it).
+EXPERIMENT_NAMES = ("table2", "complex", "escape")
 
 
 def _pct(error: float | None) -> str:
@@ -79,7 +85,7 @@ def _comparison_table(title: str, rows: list[Comparison]) -> Table:
 
 @command()
 def reproduce(
-    experiment: Annotated[str, typer.Argument(help=f"One of: {', '.join(EXPERIMENTS)}.")],
+    experiment: Annotated[str, typer.Argument(help=f"One of: {', '.join(EXPERIMENT_NAMES)}.")],
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="Save every run and comparison.json here.")
     ] = None,
@@ -87,6 +93,8 @@ def reproduce(
     quiet: QuietOpt = False,
 ) -> None:
     """Re-run one of the paper's experiments and compare with its published figures."""
+    from swarmfield.studies.reproduce import EXPERIMENTS, error_summary, run_experiment
+
     if experiment not in EXPERIMENTS:
         raise OptionError(
             f"experiment: unknown {experiment!r}, expected one of {list(EXPERIMENTS)}"
@@ -166,6 +174,7 @@ def bench_traps(
 
     Ctrl-C stops the batch within a second and keeps every finished run (in --out).
     """
+    from swarmfield.method.planners import PLANNERS
     from swarmfield.studies.rows import bench_table
     from swarmfield.studies.traps import check_overrides, run_bench
 

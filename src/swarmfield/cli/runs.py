@@ -6,7 +6,7 @@ from __future__ import annotations
 import textwrap
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.markup import escape
@@ -22,12 +22,16 @@ from swarmfield.cli.app import (
     progress_bar,
     vec,
 )
-from swarmfield.engine.simulate import simulate
 from swarmfield.errors import OptionError
 from swarmfield.io.folders import check_file, check_target, staged
-from swarmfield.method.planners import PLANNERS
-from swarmfield.model.scenario import load_scenario
-from swarmfield.results.result import Result
+
+if TYPE_CHECKING:
+    from swarmfield.results.result import Result
+
+#: The names of [`swarmfield.method.planners.PLANNERS`][], for the help of ``run --planner``
+#: (the table itself loads numpy and scipy, which no command's help needs; the tests check the
+#: names against it).
+PLANNER_NAMES = ("apf", "aapf", "sa-apf", "dsa-aapf", "orca")
 
 
 class Format(str, Enum):
@@ -81,7 +85,7 @@ def run(
         Path | None, typer.Option("--out", "-o", help="Folder for summary.json, result.npz.")
     ] = None,
     planner: Annotated[
-        str | None, typer.Option("--planner", "-p", help=f"Planner: {', '.join(PLANNERS)}.")
+        str | None, typer.Option("--planner", "-p", help=f"Planner: {', '.join(PLANNER_NAMES)}.")
     ] = None,
     overrides: SetOpt = None,
     plot: Annotated[
@@ -92,6 +96,9 @@ def run(
     quiet: QuietOpt = False,
 ) -> None:
     """Simulate one scenario and print a summary."""
+    from swarmfield.engine.simulate import simulate
+    from swarmfield.model.scenario import load_scenario
+
     sets = list(overrides or [])
     if planner is not None:
         sets.append(f"planner.name={planner}")
@@ -131,6 +138,7 @@ def plot_run(
 ) -> None:
     """Draw a saved run's trajectory, deviation and speed figures into its folder."""
     from swarmfield.plot import save_run_figures
+    from swarmfield.results.result import Result
 
     result = Result.load(run_dir)
     paths = save_run_figures(result, run_dir, fmt.value)
@@ -149,6 +157,8 @@ def field(
     quiet: QuietOpt = False,
 ) -> None:
     """Map the leader's potential, its force and the field's local minima (2D scenarios)."""
+    from swarmfield.model.scenario import load_scenario
+
     check_file(out, "--out", (".png", ".svg", ".pdf"))
     sc = load_scenario(scenario, list(overrides or []))
     if sc.dim != 2:
@@ -172,6 +182,8 @@ def _from_run_folder(
 ) -> tuple[Path, Result]:
     """A command's output file (``--out``, or ``default`` inside the run folder), checked
     before the run folder it reads is loaded."""
+    from swarmfield.results.result import Result
+
     target = run_dir / default if out is None else out
     check_file(target, "--out", suffixes)
     return target, Result.load(run_dir)
@@ -277,6 +289,7 @@ def export(
 ) -> None:
     """Write a saved run's paths as waypoint missions (one per UAV) for a ground station."""
     from swarmfield.export.missions import Origin, mission_files, waypoints
+    from swarmfield.results.result import Result
 
     where = Origin.parse(origin)
     target = run_dir / f"missions-{fmt.value}" if out is None else out
@@ -298,6 +311,8 @@ def export(
 @command()
 def validate(scenario: ScenarioArg, overrides: SetOpt = None) -> None:
     """Check a scenario file without running it."""
+    from swarmfield.model.scenario import load_scenario
+
     sc = load_scenario(scenario, list(overrides or []))
     console.print(
         f"{escape(str(scenario))}: ok ({sc.n} UAVs, {sc.dim}D, {sc.world.n_obstacles} obstacles, "
@@ -308,6 +323,8 @@ def validate(scenario: ScenarioArg, overrides: SetOpt = None) -> None:
 @command()
 def planners() -> None:
     """List the planners and the parameters each uses."""
+    from swarmfield.method.planners import PLANNERS
+
     for name, cls in PLANNERS.items():
         indent = {"width": 96, "subsequent_indent": "  "}
         text = textwrap.fill(cls.describe(), initial_indent="  ", **indent)

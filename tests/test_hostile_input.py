@@ -4,18 +4,22 @@ another exception, a hang or a silent reinterpretation."""
 from __future__ import annotations
 
 import copy
+import itertools
+import tracemalloc
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import PAPER_41, SCENARIOS
 from swarmfield.engine.simulate import simulate
 from swarmfield.errors import ScenarioError
-from swarmfield.io.yamlio import MAX_DEPTH, parse_yaml, read_yaml
+from swarmfield.io import yamlio
+from swarmfield.io.yamlio import MAX_DEPTH, dump_yaml, parse_yaml, read_yaml
 from swarmfield.model.scenario import apply_overrides, load_scenario, scenario_from_dict
-from swarmfield.model.sections import MAX_STEPS
+from swarmfield.model.sections import MAX_STEPS, MAX_UAVS
 
 GROUP1 = SCENARIOS / "paper-4.1-group1.yaml"
 
@@ -245,3 +249,164 @@ def test_any_bytes_are_a_scenario_error_or_valid(tmp_path_factory, raw):
         load_scenario(path)
     except ScenarioError as err:
         assert "\n" not in str(err)
+
+
+# --- libyaml, and PyYAML's pure-Python parser and emitter where it is missing -------------
+
+BOMB = "\n".join(
+    ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    + [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]" for i in range(1, 9)]
+).encode()
+
+#: Hostile files and the one line each is refused with, after the file's name.
+REFUSED = [
+    (b"sim: {dt: 1}\nsim: {dt: 2}\n", "line 2: key 'sim' given twice"),
+    (b"a: " + b"[" * 1000 + b"]" * 1000, f"line 1: nested more than {MAX_DEPTH} levels deep"),
+    (b"- " * 40 + b"x\n", f"line 1: nested more than {MAX_DEPTH} levels deep"),
+    (b"a: &a " + b"[" * 20 + b"]" * 20 + b"\nb: " + b"[" * 12 + b"*a" + b"]" * 12,
+     f"line 2: nested more than {MAX_DEPTH} levels deep"),
+    (b"a: &a [*a]\n", f"line 1: nested more than {MAX_DEPTH} levels deep"),
+    (BOMB, "line 6: more than 1,000,000 values (aliases expanded)"),  # a5 holds 1,111,111
+    (b"seed: " + b"9" * 5000, "line 1: integer of 5000 digits is too long"),
+    (b"seed: !!int 0b11\n", "line 1: '0b11' is not an integer"),
+    (b"name: caf\xe9\n", "not UTF-8 text (byte 0xe9 at offset 9)"),
+    (b"name: a\n  b: \x00\n", "line 2: special characters are not allowed (#x0000)"),
+    (b"x: !!python/object/apply:os.system [ls]",
+     "line 1: could not determine a constructor for the tag "
+     "'tag:yaml.org,2002:python/object/apply:os.system'"),
+    (b"x: !!binary aGVsbG8=", "line 1: could not determine a constructor for the tag "
+     "'tag:yaml.org,2002:binary'"),
+    (b"a: *b\n", "line 1: found undefined alias 'b'"),
+    (b"a: &x 1\nb: &x 2\n", "line 2: anchor 'x' given twice"),
+    (b"a: 1\n---\nb: 2\n", "line 2: but found another document"),
+    (b"? [1]\n: 2\n", "line 1: a mapping key must be a plain value"),
+    (b"c: {<<: 1}", "line 1: expected a mapping or list of mappings for merging, but found scalar"),
+    (b"a: =\n", "line 1: could not determine a constructor for the tag 'tag:yaml.org,2002:value'"),
+]  # fmt: skip
+#: Files and the data they hold.
+READ = [
+    (b"v: 1:30", {"v": "1:30"}),
+    (b"v: 010", {"v": 10}),
+    (b"v: [1e-4, .5, -.inf, 0x1f, 0o17, +1, 1_000, 0x_1]",
+     {"v": [1e-4, 0.5, -np.inf, 31, 15, 1, "1_000", "0x_1"]}),
+    (b"v: [yes, no, on, true, False, ~, null, '', 2026-12-14, '12']",
+     {"v": ["yes", "no", "on", True, False, None, None, "", "2026-12-14", "12"]}),
+    (b"v: [!!str 12, !!float 1, ! 12, !!int '7']", {"v": ["12", 1.0, 12, 7]}),
+    (b"b: &b {x: 1, y: 2}\nc: {<<: [*b, {z: 3}], y: 4}\nd: [*b, *b]\n",
+     {"b": {"x": 1, "y": 2}, "c": {"x": 1, "z": 3, "y": 4}, "d": [{"x": 1, "y": 2}] * 2}),
+    (b"text: |\n  two\n  lines\nfolded: >\n  one\n  line\n",
+     {"text": "two\nlines\n", "folded": "one line\n"}),
+    (b"\xef\xbb\xbfname: caf\xc3\xa9 \xe2\x80\xae\n", {"name": "caf\u00e9 \u202e"}),
+    (b"", None),
+]  # fmt: skip
+
+
+#: The tests that compare libyaml's parser and emitter with PyYAML's pure-Python ones.
+both = pytest.mark.skipif(not yaml.__with_libyaml__, reason="PyYAML is built without libyaml")
+
+
+def _both_parsers(monkeypatch, tmp_path, raw: bytes) -> list:
+    """What `read_yaml` makes of ``raw`` with libyaml's parser and with the pure-Python one:
+    the data, or the error without the file's name."""
+    path = tmp_path / "f.yaml"
+    path.write_bytes(raw)
+    out = []
+    for loader in (yaml.CSafeLoader, yaml.SafeLoader):
+        monkeypatch.setattr(yamlio, "LOADER", loader)
+        try:
+            out.append(read_yaml(path))
+        except ScenarioError as err:
+            assert str(err).startswith(f"{path}: ") and "\n" not in str(err)
+            out.append(str(err).removeprefix(f"{path}: "))
+    return out
+
+
+@both
+@pytest.mark.parametrize(("raw", "expected"), REFUSED + READ)
+def test_libyaml_and_the_fallback_read_and_refuse_alike(monkeypatch, tmp_path, raw, expected):
+    assert (yamlio.LOADER, yamlio.DUMPER) == (yaml.CSafeLoader, yaml.CSafeDumper)
+    assert _both_parsers(monkeypatch, tmp_path, raw) == [expected, expected]
+
+
+@both
+def test_the_shipped_scenarios_read_alike_and_as_yaml_safe_load_reads_them(monkeypatch, tmp_path):
+    for path in sorted(SCENARIOS.glob("*.yaml")):
+        raw = path.read_bytes()
+        assert _both_parsers(monkeypatch, tmp_path, raw) == [yaml.safe_load(raw)] * 2, path.name
+
+
+@both
+def test_both_emitters_write_the_same_text_that_reads_back(monkeypatch):
+    awkward = (
+        "1:30 010 1e-4 true yes null <<  = a:_b -_x #x _lead trail_ 'q' \"d\" [x] \u00e9\u202e"
+    )
+    awkward = [text.replace("_", " ") for text in awkward.split(" ")]
+    awkward += ["two\nlines", "next\x85line", "\u2028\u2029"]
+    shipped = {p.stem: load_scenario(p).model_dump(mode="json") for p in SCENARIOS.glob("*.yaml")}
+    datas = list(shipped.values())
+    keys = {text: text for text in awkward if text}
+    datas.append({"texts": awkward, "keys": keys, "n": [1e300, 1e-7]})
+    datas.append({"": 1})  # an empty key: written differently by each
+    for data in datas:
+        texts = []
+        for dumper in (yaml.CSafeDumper, yaml.SafeDumper):
+            monkeypatch.setattr(yamlio, "DUMPER", dumper)
+            texts.append(dump_yaml(data))
+        assert texts[0] == texts[1] or data is datas[-1]
+        for loader, text in itertools.product((yaml.CSafeLoader, yaml.SafeLoader), texts):
+            monkeypatch.setattr(yamlio, "LOADER", loader)
+            assert parse_yaml(text, "dumped") == data
+    group1 = dump_yaml(shipped["paper-4.1-group1"])  # lists in flow style, as in the file
+    assert "\n  start: [[1.0, 11.0], [1.0, 16.0], [1.0, 4.0], [1.0, 21.0], [1.0, 1.0]]\n" in group1
+
+
+@both
+def test_a_list_over_its_limit_is_refused_at_the_first_item_over(monkeypatch):
+    text = "a:\n  b: [[0], [1], [2], [3]]\n  c: [0, 1, 2, 3, 4, 5]\n"
+    for loader in (yaml.CSafeLoader, yaml.SafeLoader):
+        monkeypatch.setattr(yamlio, "LOADER", loader)
+        assert parse_yaml(text, "f", {("a", "b"): 4, ("a", "c"): 6})["a"]["c"][-1] == 5
+        with pytest.raises(ScenarioError, match=r"^f: line 2: a\.b: more than 3 items$"):
+            parse_yaml(text, "f", {("a", "b"): 3})
+
+
+def test_too_many_uavs_are_refused_before_the_rest_of_the_file_is_read(monkeypatch, tmp_path):
+    n = MAX_UAVS + 1
+    lines = ["uavs:", "  start:", *(f"  - [{i}, 0]" for i in range(n))]
+    lines += [
+        "formation:",
+        "  goal: [0, 1]",
+        "  edges:",
+        *(f"  - [{i}, {i + 1}]" for i in range(1, n)),
+    ]
+    path = tmp_path / "many.yaml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    read = []
+
+    class Counting(yamlio.LOADER):
+        def get_event(self):
+            read.append(None)
+            return super().get_event()
+
+    monkeypatch.setattr(yamlio, "LOADER", Counting)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert str(err.value) == f"{path}: line {n + 2}: uavs.start: more than {MAX_UAVS:,} items"
+    # Seven events lead to the list, four make each start: the links (as many events again)
+    # are never read.
+    assert len(read) == 7 + 4 * n
+
+
+def test_a_large_polygon_is_checked_without_quadratic_memory():
+    angle = np.linspace(0, 2 * np.pi, 5000, endpoint=False)
+    ring = np.column_stack([500 + 100 * np.cos(angle), 500 + 100 * np.sin(angle)]).tolist()
+    tracemalloc.start()
+    try:
+        assert len(scenario_from_dict(_polygon_world(ring)).obstacles[0].polygon.vertices) == 5000
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 50e6  # one array of all vertex pairs is 5,000 x 5,000 x 8 bytes = 200 MB
+    ring[4000] = ring[10]
+    with pytest.raises(ScenarioError, match=r"polygon\.vertices\[4000\]: repeats vertices\[10\]"):
+        scenario_from_dict(_polygon_world(ring))

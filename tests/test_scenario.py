@@ -153,7 +153,7 @@ def test_yaml_tags_are_not_executed(tmp_path):
         ("=3", "expected key.path=value"),
         ("uavs.start.9=[1, 2]", "uavs.start.9 is not an index of the list"),
         ("sim.dt.x=1", "sim.dt is a value, not a section"),
-        ("sim.dt=[1, 2", "--set sim.dt: line 1: expected ',' or ']'"),
+        ("sim.dt=[1, 2", "--set sim.dt: line 1: (did not find )?expected ',' or ']'"),
     ],
 )
 def test_bad_overrides(override, expected):

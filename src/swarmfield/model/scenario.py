@@ -22,6 +22,7 @@ from typing import Annotated, Any
 
 import numpy as np
 from pydantic import Field, ValidationError
+from scipy.spatial import cKDTree
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.validation import explain_validity
 
@@ -37,6 +38,7 @@ from swarmfield.model.sections import (
     MAX_RECORDED_VALUES,
     MAX_STEPS,
     MAX_UAV_STEPS,
+    MAX_UAVS,
     BoxSpec,
     CircleSpec,
     FormationSpec,
@@ -357,10 +359,9 @@ def _check_corners(v: np.ndarray, where: str) -> None:
     straight line through their neighbours: their zero-length or zero-angle edges have no
     normal, so the distance and the repulsion would be undefined there."""
     scale = float(np.ptp(v, axis=0).max()) or 1.0
-    gap = np.linalg.norm(v[:, None] - v[None], axis=-1)
-    same = np.argwhere(np.triu(gap <= 1e-9 * scale, k=1))
+    same = cKDTree(v).query_pairs(1e-9 * scale, output_type="ndarray")  # pairs i < j
     if same.size:
-        i, j = same[0]
+        i, j = same[np.lexsort((same[:, 1], same[:, 0]))[0]]
         raise ScenarioError(
             f"{where}.vertices[{j}]: repeats vertices[{i}] {v[i].tolist()}; give each corner "
             "once (the ring closes itself)"
@@ -506,6 +507,9 @@ def set_values(data: dict[str, Any], values: list[tuple[str, Any]]) -> dict[str,
 def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scenario:
     """Read, override and validate a scenario file.
 
+    A file with more than `MAX_UAVS` starts is refused at the first start over the cap, before
+    the rest of it is read.
+
     Parameters
     ----------
     path
@@ -513,7 +517,7 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     overrides
         ``key.path=value`` strings, applied before validation (see [`apply_overrides`][]).
     """
-    data = read_yaml(path)
+    data = read_yaml(path, {("uavs", "start"): MAX_UAVS})
     if overrides:
         if not isinstance(data, dict):
             raise ScenarioError(f"{path}: expected a mapping of sections")

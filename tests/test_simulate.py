@@ -144,7 +144,7 @@ def test_a_failed_write_leaves_nothing_behind(tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr(np, "savez_compressed", broken)
+    monkeypatch.setattr(np, "savez", broken)
     with pytest.raises(OutputError, match="run: cannot write \\(disk full\\)"):
         r.save(tmp_path / "run")
     assert list(tmp_path.iterdir()) == []
@@ -265,3 +265,19 @@ def test_a_short_run_getting_under_way_is_not_taken_as_stalled():
     assert simulate(sc).status == "timeout"
     data["sim"]["stall"] = {"window": 0.1}
     assert simulate(scenario_from_dict(data)).status == "stalled"
+
+
+def test_a_run_folder_keeps_each_obstacle_as_written_without_its_null_shapes(tmp_path):
+    """Each obstacle is written with its one shape (and its motion), not the other shapes'
+    nulls, so a folder of a large world stays within the size a folder is read; the scenario
+    read back is the one flown."""
+    from swarmfield.io.yamlio import read_yaml
+
+    obstacles = [{"circle": {"center": [25, 11], "radius": 0.5}},
+                 {"box": {"min": [30, 2], "max": [31, 3]},
+                  "motion": {"velocity": [0.0, 1.0]}}]  # fmt: skip
+    r = simulate(make(obstacles=obstacles, sim={"dt": 1e-4, "t_max": 0.01}))
+    r.save(tmp_path / "run")
+    written = read_yaml(tmp_path / "run" / "scenario.yaml")["obstacles"]
+    assert [sorted(o) for o in written] == [["circle"], ["box", "motion"]]
+    assert Result.load(tmp_path / "run").scenario == r.scenario

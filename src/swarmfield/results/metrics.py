@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from swarmfield.method.control import Controller
 from swarmfield.method.escape import escape_counts
@@ -15,50 +16,85 @@ if TYPE_CHECKING:
 
 #: A follower is back in its slot when within this distance of ``X_1 - D_i``.
 SLOT_TOLERANCE = 0.05
-#: Pairs of UAV distances evaluated at once by [`min_uav_gap`][].
+#: Pair distances [`uav_separation`][] evaluates at once (frames x pairs).
 _PAIR_CHUNK = 2_000_000
+#: Up to this many UAVs [`uav_separation`][] takes every pair of every frame, for less than
+#: its k-d trees cost.
+_EVERY_PAIR = 32
+#: Widening of the k-d tree's search radii, far beyond the rounding of its distances.
+_SLACK = 1.0 + 1e-9
 
 
-def min_uav_distance(X: np.ndarray) -> float | None:
-    """Smallest distance between two UAV centres over the recorded frames ``(T, n, d)``;
-    ``None`` for a single UAV."""
-    return min_uav_gap(X, np.zeros(X.shape[1]))
+def uav_separation(X: np.ndarray, radii: np.ndarray) -> tuple[float | None, float | None]:
+    """Smallest distance between two UAV centres and smallest gap between two UAV bodies
+    (centre distance minus both radii) over the recorded frames.
 
+    Parameters
+    ----------
+    X
+        Positions ``(T, n, d)``, finite.
+    radii
+        Body radii ``(n,)``, none negative.
 
-def min_uav_gap(X: np.ndarray, radii: np.ndarray) -> float | None:
-    """Smallest gap between two UAV bodies (centre distance minus both radii ``(n,)``) over
-    the recorded frames ``(T, n, d)``; negative when bodies overlapped, ``None`` for one UAV.
+    Returns
+    -------
+    distance, gap
+        The two minima over every pair of every frame, the gap negative where bodies
+        overlapped; ``(None, None)`` for a single UAV.
 
-    Memory stays bounded: frames are taken in blocks of at most `_PAIR_CHUNK` pairs, and
-    for swarms with more pairs than that each frame is searched with a k-d tree instead of the
-    ``n x n`` distance matrix (every pair within the nearest-neighbour distance plus twice the
-    largest radius: the pair with the smallest gap is always among them).
+    Notes
+    -----
+    Up to `_EVERY_PAIR` UAVs every pair of every frame is measured. Beyond, the frames are
+    taken in blocks, using that no pair's distance changes between two frames by more than
+    twice the largest step a UAV made between them (the drift). A k-d tree of a block's first
+    frame gives that frame's nearest-neighbour distance ``delta`` and the pairs that can still
+    lower a minimum (centres within ``min(best distance, delta)``, or within
+    ``min(best gap, delta) + 2 max r``), widened by a margin ``(delta + 2 max r) / 2``; the
+    block runs until the drift reaches the margin, so the pair that sets a minimum anywhere
+    in it (never above its first frame's) is among them. Their distances in all the block's
+    frames are one array, as those of every pair are for a few UAVs (in pieces of at most
+    `_PAIR_CHUNK`), so both ways give the same figures to the last bit. A block costs one
+    tree and ``O(n)`` pairs while the bodies do not crowd (few centres within
+    ``1.5 (delta + 2 max r)`` of any one): ``O(T n log n)`` in all, and far less where the
+    UAVs move little between recorded frames.
     """
     frames, n, _ = X.shape
     if n < 2:
-        return None
-    if n * n > _PAIR_CHUNK:
-        from scipy.spatial import cKDTree
+        return None, None
+    if n <= _EVERY_PAIR:
+        return _pair_minima(X, radii, *np.triu_indices(n, k=1))
+    reach = 2.0 * float(radii.max())
+    moves = np.diff(X, axis=0)
+    steps = np.sqrt(np.einsum("tnd,tnd->tn", moves, moves)).max(axis=1)
+    drift = np.concatenate([[0.0], np.cumsum(2.0 * steps)])
+    best_distance = best_gap = np.inf
+    k = 0
+    while k < frames:
+        tree = cKDTree(X[k])
+        nearest = float(tree.query(X[k], k=2)[0][:, 1].min())
+        margin = (nearest + reach) / 2.0
+        radius = max(min(best_distance, nearest), min(best_gap, nearest) + reach) + margin
+        i, j = tree.query_pairs(radius * _SLACK, output_type="ndarray").T
+        end = int(np.searchsorted(drift, drift[k] + margin, side="right"))
+        distance, gap = _pair_minima(X[k:end], radii, i, j)
+        best_distance, best_gap = min(best_distance, distance), min(best_gap, gap)
+        k = end
+    return best_distance, best_gap
 
-        reach = 2.0 * float(radii.max(initial=0.0))
-        best = np.inf
-        for frame in X:
-            tree = cKDTree(frame)
-            nearest = float(tree.query(frame, k=2)[0][:, 1].min())
-            pairs = tree.query_pairs(nearest + reach + 1e-12, output_type="ndarray")
-            i, j = pairs[:, 0], pairs[:, 1]
-            gap = np.linalg.norm(frame[i] - frame[j], axis=1) - radii[i] - radii[j]
-            best = min(best, float(gap.min(initial=np.inf)))
-        return best
-    i, j = np.triu_indices(n, k=1)
-    sums = radii[i] + radii[j]
-    per_chunk = max(1, _PAIR_CHUNK // i.size)
-    best = np.inf
-    for s in range(0, frames, per_chunk):
-        gap = X[s : s + per_chunk, i] - X[s : s + per_chunk, j]
-        d = np.sqrt(np.einsum("tpd,tpd->tp", gap, gap))
-        best = min(best, float((d - sums).min()))
-    return best
+
+def _pair_minima(
+    X: np.ndarray, radii: np.ndarray, i: np.ndarray, j: np.ndarray
+) -> tuple[float, float]:
+    """Smallest distance and smallest gap of the pairs ``(i, j)`` over the frames ``X``
+    (``inf`` without pairs), in pieces of at most `_PAIR_CHUNK` distances."""
+    distance = gap = np.inf
+    frames = max(1, _PAIR_CHUNK // max(i.size, 1))
+    for s in range(0, X.shape[0], frames):
+        step = X[s : s + frames, i] - X[s : s + frames, j]
+        d = np.sqrt(np.einsum("tpd,tpd->tp", step, step))
+        distance = min(distance, float(d.min(initial=np.inf)))
+        gap = min(gap, float((d - (radii[i] + radii[j])).min(initial=np.inf)))
+    return distance, gap
 
 
 def reformation_time(result: Result, tolerance: float = SLOT_TOLERANCE) -> float | None:
@@ -148,6 +184,7 @@ def summary(result: Result) -> dict[str, Any]:
     escapes, failures = escape_counts(result.events)
     ratios, ratio_note = path_ratios(result)
     error_rms, error_max = formation_error(result.X, result.goals, result.in_zone)
+    distance, gap = uav_separation(result.X, sc.radius)
     return {
         "scenario": sc.name,
         "status": result.status.value,
@@ -165,10 +202,10 @@ def summary(result: Result) -> dict[str, Any]:
         "final_deviation": dev.tolist(),
         "max_final_deviation": float(np.linalg.norm(dev, axis=1).max()),
         "min_obstacle_clearance": float(clearance) if np.isfinite(clearance) else None,
-        "min_uav_distance": min_uav_distance(result.X),
+        "min_uav_distance": distance,
         "collisions": result.collisions,
         "uav_collisions": result.uav_collisions,
-        "min_uav_gap": min_uav_gap(result.X, sc.radius),
+        "min_uav_gap": gap,
         "path_length": result.path_length.tolist(),
         "path_ratio": ratios,
         "path_ratio_note": ratio_note,

@@ -124,10 +124,19 @@ class Result:
 
     def write(self, folder: Path) -> None:
         """Write ``result.npz``, ``summary.json`` and ``scenario.yaml`` into ``folder`` (a
-        staging folder: see [`save`][])."""
+        staging folder: see [`save`][]).
+
+        ``result.npz`` is not compressed: deflate takes only about a tenth off the recorded
+        floats, for some twenty times the time of writing them."""
         arrays = {name: getattr(self, name) for name in self.ARRAYS}
-        np.savez_compressed(folder / "result.npz", **arrays)
+        np.savez(folder / "result.npz", **arrays)
         scenario = self.scenario.model_dump(mode="json")
+        # An obstacle's fields all default to null (its one shape given, its motion if any):
+        # the nulls left out, a 60,000-circle scenario stays within the size a folder is read.
+        scenario["obstacles"] = [
+            {key: value for key, value in o.items() if value is not None}
+            for o in scenario["obstacles"]
+        ]
         (folder / "scenario.yaml").write_text(dump_yaml(scenario), encoding="utf-8")
         (folder / "summary.json").write_text(strict_json(self.summary()), encoding="utf-8")
 

@@ -17,9 +17,12 @@ Prints, all measured in this run on this machine:
 4. throughput in UAV-steps per second on seeded random worlds (``benchmarks/run.py``'s, built
    vectorized here), n UAVs among m circles, planner ``aapf``, for the compiled engine, the
    numpy engine (k-d tree culled) and ORCA (pyrvo), with each run's peak memory (RSS of a
-   fresh process per cell, imports included); runs of 200 steps (50 at n = 100,000), set-up
-   included. ORCA flies the same worlds with the circles as 32-gon RVO2 obstacles and bodies
-   of `ORCA_BODY` (less where starts lie closer), up to n x m = 1e6 and for two steps
+   fresh process per cell, imports included). Each engine is timed per step over runs of 200
+   steps (50 at n = 100,000; ORCA `ORCA_STEPS`), its set-up (scenario checks, building the
+   planner: for ORCA, its RVO2 obstacles) apart and printed in its own columns (`cell` says
+   how). ORCA flies the same worlds with the circles
+   as the 32-gon RVO2 obstacles its planner builds (the field engines measure the circles
+   exactly) and bodies of `ORCA_BODY` (less where starts lie closer), up to n x m = 1e6
    (``--table`` prints only items 4 and 5);
 5. the safety filter's cost in the compiled step (``--safety`` prints only this): microseconds
    per step with ``planner.safety: {}`` against without, at n = 5 (a forest world with the
@@ -50,6 +53,10 @@ SCENARIOS = HERE.parent / "src" / "swarmfield" / "scenarios"
 #: ORCA is measured up to this n x m, for two steps (its m 32-gon obstacles make a
 #: step slow).
 ORCA_LIMIT = 10**6
+#: Steps of the compiled engine's short run; its time less those steps' is the set-up.
+SHORT = 2
+#: Steps ORCA's cells run (its steps are slow where it has many obstacles).
+ORCA_STEPS = 12
 #: Largest body radius of the UAVs ORCA flies (it refuses point bodies; the field engines fly
 #: points): less where random starts lie closer.
 ORCA_BODY = 0.05
@@ -101,28 +108,46 @@ def world(n: int, m: int, steps: int, seed: int = 0) -> dict:
 
 
 def cell(n: int, m: int, engine: str, steps: int, repeats: int) -> dict:
-    """One throughput cell, in this process: median UAV-steps/s and the peak RSS."""
+    """One throughput cell, in this process: UAV-steps/s per step, the set-up apart, and the
+    peak RSS. ORCA and numpy run in the Python loop, which reports progress at every step
+    here: the per-step time is the median of the times between reports (over ``repeats`` runs;
+    one for ORCA, whose set-up is long), the set-up (scenario checks, the planner built: for
+    ORCA its RVO2 obstacles, and the first step) the time to the first report. The compiled
+    kernel would pause for each report, so there the per-step time is the difference of the
+    medians of runs of ``steps`` and of `SHORT` steps over the steps between, the set-up the
+    short run less its steps'."""
     from swarmfield.engine.simulate import simulate
     from swarmfield.model.scenario import scenario_from_dict
 
-    data = world(n, m, steps)
-    if engine == "orca":
-        data["planner"] = {"name": "orca"}
-        data["uavs"]["radius"] = orca_body(np.array(data["uavs"]["start"]))
+    def scenario(k: int):
+        data = world(n, m, k)
+        if engine == "orca":
+            data["planner"] = {"name": "orca"}
+            data["uavs"]["radius"] = orca_body(np.array(data["uavs"]["start"]))
+        else:
+            data["sim"]["engine"] = engine
+        return scenario_from_dict(data)
+
+    long = scenario(steps)
+    if engine == "compiled":
+        short = scenario(SHORT)
+        simulate(short)  # the first run of a process loads the compiled code
+        assert simulate(long).steps == steps
+        t_long = median_time(lambda: simulate(long), repeats)
+        t_short = median_time(lambda: simulate(short), repeats)
+        per_step = max(t_long - t_short, 1e-12) / (steps - SHORT)
+        setup = max(t_short - SHORT * per_step, 0.0)
     else:
-        data["sim"]["engine"] = engine
-    sc = scenario_from_dict(data)
-    simulate(sc)  # the first run of a process loads the compiled code
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        r = simulate(sc)
-        times.append(time.perf_counter() - t0)
-    return {
-        "rate": n * r.steps / statistics.median(times),
-        "peak_mib": peak_mib(),
-        "steps": r.steps,
-    }
+        per, setups = [], []
+        for _ in range(1 if engine == "orca" else repeats):  # ORCA's set-up is long
+            stamps: list[float] = []
+            t0 = time.perf_counter()
+            ran = simulate(long, lambda _t, s=stamps: s.append(time.perf_counter())).steps
+            assert ran == steps and len(stamps) == steps
+            per.extend(np.diff(stamps))
+            setups.append(stamps[0] - t0)
+        per_step, setup = statistics.median(per), statistics.median(setups)
+    return {"rate": n / per_step, "setup": setup, "peak_mib": peak_mib(), "steps": steps}
 
 
 def peak_mib() -> float:
@@ -382,7 +407,8 @@ def engines(args: argparse.Namespace) -> None:
 def throughput(args: argparse.Namespace) -> None:
     """Items 4 and 5 of the module docstring."""
     print(f"\n{'n':>7} {'m':>7} {'compiled':>10} {'numpy':>10} {'orca':>10} "
-          f"{'compiled/numpy':>15} {'compiled/orca':>14} {'peak MiB c/n/o':>18}")  # fmt: skip
+          f"{'compiled/numpy':>15} {'compiled/orca':>14} {'set-up s c/n/o':>16} "
+          f"{'peak MiB c/n/o':>15}")  # fmt: skip
     top = 10_000 if args.quick else 100_000
     # n = m = 100,000 is over the scenario cap of 1,000,000 values.
     sizes = [(n, m) for n in (100, 1000, 10_000, 100_000) for m in (10, 1000, 100_000)]
@@ -390,22 +416,23 @@ def throughput(args: argparse.Namespace) -> None:
     for n, m in sorted(set(sizes)):
         if n > top or m > top:
             continue
-        steps = max(2, min(200, 5_000_000 // n))
+        steps = max(2 * SHORT, min(200, 5_000_000 // n))
         row = {}
         for engine in ("compiled", "numpy", "orca"):
             if engine == "orca" and n * m > ORCA_LIMIT:
                 row[engine] = None
                 continue
-            k = 2 if engine == "orca" else steps
+            k = ORCA_STEPS if engine == "orca" else steps
             row[engine] = in_subprocess(
                 ["--cell", str(n), str(m), engine, str(k), "--repeats", str(args.repeats)]
             )
         rate = {e: "-" if v is None else f"{v['rate']:.3g}" for e, v in row.items()}
         c = row["compiled"]["rate"]
         ratio = {e: "-" if v is None else f"{c / v['rate']:.1f}x" for e, v in row.items()}
+        setups = "/".join("-" if v is None else f"{v['setup']:.2g}" for v in row.values())
         peaks = "/".join("-" if v is None else f"{v['peak_mib']:.0f}" for v in row.values())
         print(f"{n:>7} {m:>7} {rate['compiled']:>10} {rate['numpy']:>10} {rate['orca']:>10} "
-              f"{ratio['numpy']:>15} {ratio['orca']:>14} {peaks:>18}")  # fmt: skip
+              f"{ratio['numpy']:>15} {ratio['orca']:>14} {setups:>16} {peaks:>15}")  # fmt: skip
     safety_cost(args.repeats)
 
 

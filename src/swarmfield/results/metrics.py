@@ -88,12 +88,13 @@ def _pair_minima(
     """Smallest distance and smallest gap of the pairs ``(i, j)`` over the frames ``X``
     (``inf`` without pairs), in pieces of at most `_PAIR_CHUNK` distances."""
     distance = gap = np.inf
+    sums = radii[i] + radii[j]
     frames = max(1, _PAIR_CHUNK // max(i.size, 1))
     for s in range(0, X.shape[0], frames):
         step = X[s : s + frames, i] - X[s : s + frames, j]
         d = np.sqrt(np.einsum("tpd,tpd->tp", step, step))
         distance = min(distance, float(d.min(initial=np.inf)))
-        gap = min(gap, float((d - (radii[i] + radii[j])).min(initial=np.inf)))
+        gap = min(gap, float((d - sums).min(initial=np.inf)))
     return distance, gap
 
 

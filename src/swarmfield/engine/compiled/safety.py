@@ -428,13 +428,12 @@ def _reach(u0, sr, v_max, a_max, radii, limit_v, limit_a, speed):
 
 
 @lean
-def _rows(lo, hi, ch, k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach,
-          apart, pairs, sf, scr):  # fmt: skip
+def _rows(lo, hi, ch, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach, apart,
+          pairs, sf, scr):  # fmt: skip
     """UAVs ``lo`` to ``hi``'s barriers (obstacles within ``reach``, looked for only where the
     UAV's clearance ``clear`` is not beyond it; with ``pairs`` the other UAVs within ``apart``)
-    and safe velocities (into ``u``, each UAV's answer into the
-    scratch), with chunk ``ch``'s scratch: each UAV alone, so the chunks may run on any
-    thread in any order."""
+    and safe velocities (into ``u``, each UAV's answer into the scratch), with chunk ``ch``'s
+    scratch: each UAV alone, so the chunks may run on any thread in any order."""
     d = X.shape[1]
     sr, V = sf[REALS], sf[LAST]
     top = (scr[0], scr[1], scr[2], scr[3])
@@ -480,14 +479,14 @@ def _rows(lo, hi, ch, k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, c
 
 
 @_parallel
-def _chunks(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach, apart, pairs,
-            sf, scr):  # fmt: skip
+def _chunks(X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach, apart, pairs, sf,
+            scr):  # fmt: skip
     """`_rows` over the chunks of ``scr``, in parallel."""
     n = X.shape[0]
     chunks = scr[5].shape[0]
     for ch in _prange(chunks):
-        _rows(ch * n // chunks, (ch + 1) * n // chunks, ch, k, X, u, radii, v_max, a_max,
-              limit_v, limit_a, dt, obs, clear, reach, apart, pairs, sf, scr)  # fmt: skip
+        _rows(ch * n // chunks, (ch + 1) * n // chunks, ch, X, u, radii, v_max, a_max, limit_v,
+              limit_a, dt, obs, clear, reach, apart, pairs, sf, scr)  # fmt: skip
 
 
 @lean
@@ -516,11 +515,11 @@ def step(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, mo, clear, sf,
     if pairs:
         _bin(X, apart, scr[14:19])
     if parallel:
-        _chunks(k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach, apart,
-                pairs, sf, scr)  # fmt: skip
+        _chunks(X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach, apart, pairs,
+                sf, scr)  # fmt: skip
     else:
-        _rows(0, n, 0, k, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach,
-              apart, pairs, sf, scr)  # fmt: skip
+        _rows(0, n, 0, X, u, radii, v_max, a_max, limit_v, limit_a, dt, obs, clear, reach, apart,
+              pairs, sf, scr)  # fmt: skip
     answer, out = scr[13], scr[7][0][OUT]
     for i in range(n):
         ok = answer[i]

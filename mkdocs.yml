@@ -15,6 +15,7 @@ nav:
   - Benchmarks: benchmarks.md
   - The safety filter: safety.md
   - Guidance through clutter: guidance.md
+  - Flying the plans: flight.md
   - Architecture: architecture.md
   - The paper's equations: equations.md
   - Escaping traps: escape.md

@@ -5,8 +5,9 @@ Prints, all measured in this run on this machine:
 1. a sweep of ``--runs`` (default 10,000) variants of the paper's 4.1 Group 1 world (random
    ``k_att0``, ``k_rep`` and ``alpha``, the compiled engine), through ``swarmfield sweep``'s
    own function: wall time and runs per second with the local process pool and with a Dask
-   ``LocalCluster`` of as many worker processes (cluster start-up included), and their ratio;
-   ``--repeats`` sweeps of each, interleaved, medians;
+   ``LocalCluster`` of as many worker processes, both new for each sweep (start-up included)
+   and warm (one cluster, started and given a small sweep first, as a user's running cluster
+   is), and their ratios to the pool; ``--repeats`` sweeps of each, interleaved, medians;
 2. resuming after a kill: the same sweep started as a ``swarmfield sweep`` command, killed
    with SIGKILL part-way (the command and its workers), then resumed (``run_sweep(...,
    resume=True)``, what ``--resume`` calls): how many rows the folder kept, how many runs the
@@ -46,11 +47,15 @@ def spec(runs: int) -> dict:
     }
 
 
-def timed_sweep(path: Path, out: Path, executor: str, jobs: int) -> float:
+def timed_sweep(
+    path: Path, out: Path, executor: str, jobs: int, scheduler: str | None = None
+) -> float:
     from swarmfield.studies.sweep import load_sweep, run_sweep
 
     start = time.perf_counter()
-    run_sweep(load_sweep(path), out, executor=executor, jobs=jobs, force=True)
+    run_sweep(
+        load_sweep(path), out, executor=executor, jobs=jobs, scheduler=scheduler, force=True
+    )
     return time.perf_counter() - start
 
 
@@ -80,26 +85,35 @@ def measure(args: argparse.Namespace, work: Path) -> None:
     """Both parts of the benchmark, with the sweeps' folders under ``work``."""
     path = work / "bench.yaml"
     path.write_text(yaml.safe_dump(spec(args.runs)), encoding="utf-8")
-    from swarmfield.studies.sweep import expand, load_sweep, run_batch, run_sweep
+    from swarmfield.studies.sweep import _dask_client, expand, load_sweep, run_batch, run_sweep
 
     sweep = load_sweep(path)
     run_batch(sweep, [next(expand(sweep))])  # compile (or load) the engine outside the timing
 
     print(f"1. {args.runs:,} runs of 4.1 Group 1 variants, {args.jobs} workers")
-    times: dict[str, list[float]] = {"local": [], "dask": []}
-    for _ in range(args.repeats):  # interleaved, so a drift of the machine's speed hits both
-        for executor, seconds in times.items():
-            seconds.append(timed_sweep(path, work / executor, executor, args.jobs))
-            assert rows(work / executor) == list(range(args.runs))
+    times: dict[str, list[float]] = {"local": [], "dask": [], "warm": []}
+    with _dask_client(args.jobs, None) as client:  # the warm cluster, started once
+        address = client.scheduler.address
+        warm_up = work / "warm-up.yaml"
+        warm_up.write_text(yaml.safe_dump(spec(20 * args.jobs)), encoding="utf-8")
+        timed_sweep(warm_up, work / "warm-up", "dask", args.jobs, address)  # load the kernels
+        for _ in range(args.repeats):  # interleaved, so a drift of the machine's speed hits all
+            for executor, seconds in times.items():
+                kind, scheduler = ("dask", address) if executor == "warm" else (executor, None)
+                seconds.append(timed_sweep(path, work / executor, kind, args.jobs, scheduler))
+                assert rows(work / executor) == list(range(args.runs))
+    labels = {"local": "process pool", "dask": "dask, new cluster", "warm": "dask, warm cluster"}
     for executor, seconds in times.items():
         median = statistics.median(seconds)
         print(
-            f"   {executor:5s}: {median:7.1f} s  {args.runs / median:7.0f} runs/s  "
+            f"   {labels[executor]:18s}: {median:6.1f} s  {args.runs / median:6.0f} runs/s  "
             f"(median of {args.repeats}: {', '.join(f'{t:.1f}' for t in seconds)} s)"
         )
-    ratios = [d / c for d, c in zip(times["dask"], times["local"], strict=True)]
-    print(f"   dask / local, pair by pair: median {statistics.median(ratios):.2f} "
-          f"({', '.join(f'{r:.2f}' for r in ratios)})")  # fmt: skip
+    for executor in ("dask", "warm"):
+        ratios = [d / c for d, c in zip(times[executor], times["local"], strict=True)]
+        listed = ", ".join(f"{r:.2f}" for r in ratios)
+        print(f"   {labels[executor]} / process pool, pair by pair: median "
+              f"{statistics.median(ratios):.2f} ({listed})")  # fmt: skip
 
     print("2. kill and resume (swarmfield sweep, SIGKILL part-way)")
     out = work / "killed"

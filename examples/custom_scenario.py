@@ -73,7 +73,7 @@ def main(out: Path) -> int:
         missions = waypoints(result, Origin(47.397742, 8.545594, 488.0), spacing=2.0)
     except ImportError:  # the missions extra (pymap3d) is not installed
         missions = []
-    for name, text in mission_files(result, missions, "qgc-plan", 1.0).items():
+    for name, text in mission_files(missions, "qgc-plan").items():
         (out / name).write_text(text, encoding="utf-8")
         written.append(name)
     print(f"wrote {out}/ ({', '.join(written)})")

@@ -46,9 +46,10 @@ PAPER_41: dict[str, Any] = {
 
 def pytest_configure(config: pytest.Config) -> None:
     """With pytest-xdist's workers, compile the kernels once, here in the controller before the
-    workers start, into the on-disk cache they all read: otherwise the first compiled test of
-    each worker compiles its own copy (two to three CPU-minutes each). Nothing without numba,
-    in a worker or with ``-n 0``; a few seconds once the cache holds the kernels."""
+    workers start, into the on-disk cache they all read ([`swarmfield.engine.warmup`][] and
+    two family worlds): otherwise the first compiled test of each worker compiles its own copy
+    (two to three CPU-minutes each). Nothing without numba, in a worker or with ``-n 0``; a
+    few seconds once the cache holds the kernels."""
     workers = getattr(config.option, "numprocesses", None)
     if hasattr(config, "workerinput") or workers in (None, 0, "0"):
         return
@@ -56,22 +57,15 @@ def pytest_configure(config: pytest.Config) -> None:
         import numba  # noqa: F401
     except ImportError:
         return
-    from swarmfield.engine.compiled import loop as compiled
-    from swarmfield.model.scenario import load_scenario
+    from swarmfield.engine import warmup
     from swarmfield.studies.worlds import generate
 
-    worlds = [
-        load_scenario(SCENARIOS / "paper-4.1-group1.yaml", ["sim.t_max=0.01"]),
-        load_scenario(SCENARIOS / "paper-4.3-left-open.yaml", ["sim.t_max=0.05"]),
-        load_scenario(SCENARIOS / "example-3d.yaml", ["sim.t_max=0.05"]),
-    ]
+    families = []
     for family in ("moving", "forest3d"):
         data = generate(family, 0, 0)
         data["sim"]["t_max"] = 0.5
-        worlds.append(scenario_from_dict(data))
-    for sc in worlds:
-        compiled.simulate_compiled(sc)
-    compiled.simulate_batch(worlds[:2])
+        families.append(scenario_from_dict(data))
+    warmup.build(families)
 
 
 def make(base: dict[str, Any] | None = None, **sections: Any) -> Scenario:

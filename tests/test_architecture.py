@@ -15,7 +15,8 @@ PACKAGE = Path(__file__).parent.parent / "src" / "swarmfield"
 
 #: The layers, lowest first; a module may import its own layer's modules and those below.
 LAYERS = (
-    "errors", "io", "model", "method", "results", "engine", "plot", "export", "studies", "cli"
+    "errors", "io", "model", "method", "results", "engine", "plot", "export", "flight", "studies",
+    "cli",
 )  # fmt: skip
 
 

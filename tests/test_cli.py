@@ -68,7 +68,7 @@ def test_missing_scenario_file_exits_2(tmp_path):
 
 def test_validate_and_planners():
     res = runner.invoke(app, ["validate", str(DATA / "issue-example.yaml")])
-    assert res.exit_code == 0 and "ok (5 UAVs, 2D, 1 obstacles, planner aapf)" in res.output
+    assert res.exit_code == 0 and "ok (5 UAVs, 2D, 1 obstacle, planner aapf)" in res.output
     res = runner.invoke(app, ["planners"])
     assert res.exit_code == 0 and "apf" in res.output and "aapf" in res.output
     # plain text: no markup of the docstrings, no line wider than a terminal
@@ -142,7 +142,7 @@ def test_bench_traps_writes_one_row_per_run(tmp_path):
         ],
     )
     assert res.exit_code == 0, res.output
-    assert "dsa-aapf" in res.output and "leader path ratio" in res.output
+    assert "dsa-aapf" in res.output and "leader path" in res.output
     table = pq.read_table(tmp_path / "runs.parquet").to_pylist()
     assert len(table) == 4
     assert {r["planner"] for r in table} == {"apf", "dsa-aapf"}
@@ -155,7 +155,7 @@ def test_bench_traps_writes_one_row_per_run(tmp_path):
 
 def test_bench_traps_rejects_unknown_planners():
     res = runner.invoke(app, ["bench", "traps", "--planners", "apf,dsaaapf", "--n", "1"])
-    assert res.exit_code == 2 and "unknown ['dsaaapf']" in res.output
+    assert res.exit_code == 2 and "unknown 'dsaaapf' (did you mean 'dsa-aapf'?)" in res.output
 
 
 def test_run_with_plot_then_plot_field_and_animate(tmp_path):
@@ -222,7 +222,7 @@ def test_compare_flies_every_world_and_writes_the_table(tmp_path):
 
 def test_compare_rejects_unknown_variants():
     res = runner.invoke(app, ["compare", "--variants", "dsa-aapf,rvo"])
-    assert res.exit_code == 2 and "unknown ['rvo']" in res.output
+    assert res.exit_code == 2 and "--variants: unknown 'rvo'" in res.output
 
 
 def test_animate_writes_into_the_run_folder_by_default(tmp_path):
@@ -286,7 +286,7 @@ def test_help_shows_flags_without_a_value_type(command):
         (["animate"], "RUN_DIR/run.gif"),
         (["view"], "RUN_DIR/replay.html"),
         (["export"], "RUN_DIR/missions-FORMAT"),
-        (["bench", "world"], "FAMILY.yaml"),
+        (["bench", "world"], "trap.yaml for traps, else FAMILY.yaml"),
         (["sweep-plot"], "FOLDER/sweep-METRIC-X(-Y).png"),
     ],
 )

@@ -231,22 +231,6 @@ def test_threads_change_nothing(monkeypatch):
         np.testing.assert_array_equal(getattr(many, name), getattr(one, name))
 
 
-def test_run_says_when_it_compiles_first(monkeypatch):
-    """A run that will compile the engine says so first; one that finds it cached does not."""
-    from typer.testing import CliRunner
-
-    from swarmfield.cli import app
-
-    group1 = str(SCENARIOS / "paper-4.1-group1.yaml")
-    note = "compiling the engine"
-    monkeypatch.setattr(compiled, "cached", lambda: False)
-    assert note in CliRunner().invoke(app, ["run", group1]).output
-    numpy_run = CliRunner().invoke(app, ["run", group1, "--set", "sim.engine=numpy"])
-    assert numpy_run.exit_code == 0 and note not in numpy_run.output
-    monkeypatch.setattr(compiled, "cached", lambda: True)
-    assert note not in CliRunner().invoke(app, ["run", group1]).output
-
-
 def test_an_empty_cache_is_told_apart(tmp_path):
     """``cached`` reads numba's cache index: False in a process with an empty cache folder."""
     code = "from swarmfield.engine.compiled import loop; print(loop.cached())"

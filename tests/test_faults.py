@@ -272,12 +272,12 @@ def test_ctrl_c_stops_a_batch_fast_and_keeps_the_finished_rows(tmp_path):
 @pytest.mark.parametrize(
     ("args", "expected"),
     [
-        (["run"], "error: Missing argument 'scenario'. (see 'python -m swarmfield run --help')"),
+        (["run"], "error: Missing argument 'SCENARIO'. (see 'python -m swarmfield run --help')"),
         (["run", GROUP3, "--fps", "3"], "error: No such option: --fps"),
         (["bench", "traps", "--n", "0"], "error: Invalid value for '--n'"),
         (["nosuch"], "error: No such command 'nosuch'."),
         (["run", GROUP3, "--set", "sim.t_max=1:30"], "(got '1:30')"),
-        (["bench", "traps", "--planners", "apf,nope"], "error: --planners: unknown ['nope']"),
+        (["bench", "traps", "--planners", "apf,nope"], "error: --planners: unknown 'nope'"),
         (["reproduce", "tabel2"], "error: experiment: unknown 'tabel2'"),
     ],
 )

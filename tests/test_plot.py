@@ -68,12 +68,26 @@ def test_speed_shades_zones_and_escapes(run_2d):
     plt.close(fig)
 
 
-def test_3d_trajectory_has_a_3d_view_and_two_projections(run_3d):
+def test_3d_trajectory_has_a_3d_view_two_projections_and_a_legend(run_3d):
     fig, h = plot.trajectory_3d(run_3d)
     assert len(fig.axes) == 3 and fig.axes[0].name == "3d"
     assert len(h["uav_lines"]) == run_3d.scenario.n
     assert len(h["obstacles"]) == run_3d.scenario.world.n_obstacles
     assert len(h["projection_lines"]) == 2 * run_3d.scenario.n
+    legend = h["projections"][0].get_legend()
+    names = [t.get_text() for t in legend.get_texts()]
+    assert names[:2] == ["UAV 1 (leader)", "UAV 2"] and "goal slots" in names
+    plt.close(fig)
+
+
+def test_3d_projections_fill_their_panels_and_the_z_ticks_are_few(run_3d):
+    fig, h = plot.trajectory_3d(run_3d)
+    fig.canvas.draw()
+    for ax in h["projections"]:  # equal scale, yet no empty band beside the data
+        inner = ax.get_position()
+        cell = ax.get_subplotspec().get_position(fig)
+        assert inner.width * inner.height > 0.9 * cell.width * cell.height
+    assert len(h["axes_3d"].get_zticks()) <= 5
     plt.close(fig)
 
 
@@ -129,13 +143,8 @@ def test_no_marker_or_band_reuses_a_uav_colour(run_2d):
     for span in h["escapes"]:
         assert span.get_facecolor()[3] == 0 and to_hex(span.get_edgecolor()) not in uav
     plt.close(fig)
-    fig, _ = plot.deviation(run_2d)
-    marks = [
-        a
-        for a in fig.axes[0].patches + fig.axes[0].lines
-        if a.get_label() in ("tolerance", "t_end")
-    ]
-    assert len(marks) == 2
+    fig, h = plot.deviation(run_2d)
+    marks = [fig.axes[0].lines[run_2d.scenario.n], *h["bands"]]
     for mark in marks:
         assert (
             to_hex(mark.get_facecolor() if hasattr(mark, "get_facecolor") else mark.get_color())
@@ -144,12 +153,76 @@ def test_no_marker_or_band_reuses_a_uav_colour(run_2d):
     plt.close(fig)
 
 
-def test_3d_axes_are_at_equal_scale_with_their_labels_on_their_own_panel(run_3d):
+def _legend_names(ax) -> list[str]:
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_deviation_names_the_tolerance_band_only_where_it_can_be_seen(run_2d):
+    fig, h = plot.deviation(run_2d)  # tol 0.01 against deviations of several metres
+    assert h["bands"] == [] and not any("tolerance" in n for n in _legend_names(fig.axes[0]))
+    assert "t_end" in _legend_names(fig.axes[0])
+    plt.close(fig)
+    sets = ["sim.t_max=0.05", "sim.tol=0.5"]
+    wide = simulate(load_scenario(scenario_path("paper-4.3-bottom-open.yaml"), sets))
+    fig, h = plot.deviation(wide)
+    fig.canvas.draw()
+    assert h["bands"] and "tolerance (±0.5)" in _legend_names(fig.axes[0])
+    for band in h["bands"]:  # at least a few pixels tall
+        assert band.get_window_extent().height >= 3
+    plt.close(fig)
+
+
+def test_titles_name_the_controller_a_reproduced_experiment_varies():
+    sets = ["planner.controller.s=sign", "sim.t_max=0.005"]
+    result = simulate(load_scenario(scenario_path("paper-4.1-group1.yaml"), sets))
+    for make in (plot.trajectory, plot.deviation, plot.speed):
+        fig, _ = make(result)
+        assert "aapf (sign/linear)" in fig.axes[0].get_title(), make.__name__
+        plt.close(fig)
+    sets = ["planner.name=orca", "uavs.v_max=5", "uavs.radius=0.2"]
+    assert plot.figures.run_label(load_scenario(scenario_path("paper-4.1-group1.yaml"), sets)) == (
+        "paper-4.1-group1: orca"
+    )
+
+
+def test_report_names_the_paper_deviation_as_the_command_table_does(tmp_path):
+    """``reproduce``'s table heads the published deviation ``paper V``; so does the report."""
+    from swarmfield.studies.report import write_report
+
+    header = write_report("table2", [], tmp_path, []).read_text(encoding="utf-8").splitlines()[2]
+    columns = [c.strip() for c in header.strip("|").split("|")]
+    assert "paper V" in columns and not any(c.startswith("paper V_") for c in columns)
+
+
+def test_heat_map_numbers_are_large_and_fit_their_cells():
+    import pyarrow as pa
+
+    from swarmfield.plot.sweep import sweep_figure
+
+    rows = [
+        {"status": "goal_reached", "reached": True, "a": a, "b": b, "planner": "aapf",
+         "t_end": 0.1 + a + 10 * b}
+        for a in (1, 2, 3) for b in (1, 2, 3)
+    ]  # fmt: skip
+    fig = sweep_figure(pa.Table.from_pylist(rows), "a", "b", "t_end", "planner")
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    cell = ax.get_window_extent().width / 3
+    for text in ax.texts:
+        assert text.get_fontsize() >= 10
+        assert text.get_window_extent().width < 0.9 * cell
+    plt.close(fig)
+    assert plot.sweep.cell_font(40, 40) == 6.0
+
+
+def test_3d_axes_are_at_near_equal_scale_with_their_labels_on_their_own_panel(run_3d):
     fig, h = plot.trajectory_3d(run_3d)
     ax3 = h["axes_3d"]
     spans = np.array([np.ptp(getattr(ax3, f"get_{a}lim")()) for a in "xyz"])
     aspect = ax3.get_box_aspect()
-    np.testing.assert_allclose(aspect / aspect.max(), spans / spans.max(), rtol=1e-6)
+    assert spans.min() < plot.figures.ASPECT_MIN * spans.max()  # a flat world: clamped
+    expected = np.maximum(spans / spans.max(), plot.figures.ASPECT_MIN)
+    np.testing.assert_allclose(aspect / aspect.max(), expected, rtol=1e-6)
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     for label in (ax3.xaxis.label, ax3.yaxis.label, ax3.zaxis.label):
@@ -205,6 +278,25 @@ def test_animation_writes_the_requested_frames(run_2d, tmp_path, suffix):
     if suffix == ".gif":
         with Image.open(out) as im:
             assert im.n_frames == frames
+
+
+def test_animation_frame_is_labelled_with_the_clock_outside_the_data(run_2d, tmp_path, monkeypatch):
+    closed = []
+    close = plt.close
+    monkeypatch.setattr(plt, "close", lambda fig: (closed.append(fig), close(fig)))
+    plot.animate(run_2d, tmp_path / "run.gif", fps=10, speed=0.1)
+    (fig,) = closed
+    ax = fig.axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x", "y")
+    assert "dsa-aapf (sat/fixed-time)" in ax.get_title()
+    assert ax.get_title().endswith(f"t = {run_2d.t[-1]:.3f} s") and not ax.texts
+    names = _legend_names(ax)
+    assert names[0] == "UAV 1 (leader)" and "goal slots" in names
+    fig.canvas.draw()
+    assert _overlap(ax.get_legend().get_window_extent(), ax.get_window_extent()) == 0
+    box, frame = ax.get_position(), fig.bbox_inches
+    assert box.width * box.height > 0.55  # the axes fill most of the frame
+    assert fig.get_tightbbox().width <= frame.width + 0.05  # and the legend stays in it
 
 
 def test_importing_and_running_the_core_does_not_import_matplotlib():

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import html
 import io
+import itertools
 import re
 import shutil
 import sys
@@ -198,9 +199,9 @@ def test_missing_plotly_names_the_extra(escape_run, monkeypatch, tmp_path, modul
 @pytest.mark.skipif(BROWSER is None, reason="no chromium installed (apt-get install chromium)")
 @pytest.mark.parametrize("run", ["escape_run", "hostile_run", "trap_3d_run"])
 def test_page_in_a_real_browser(run, request, tmp_path):
-    """Loads with no console error, the slider moves the markers, hover names the UAV (in
-    2D, where a marker's pixel is known), and the screenshot is not blank; the hostile title
-    runs no script."""
+    """Loads with no console error and fits a 1400 x 900 window, the slider moves the
+    markers, hover names the UAV (in 2D, where a marker's pixel is known), and the screenshot
+    is not blank; the hostile title runs no script."""
     playwright = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
     from matplotlib.image import imread
 
@@ -212,7 +213,7 @@ def test_page_in_a_real_browser(run, request, tmp_path):
     with playwright.sync_playwright() as p:
         browser = p.chromium.launch(executable_path=BROWSER, args=flags)
         try:
-            page = browser.new_page(viewport={"width": 1200, "height": 800})
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
             errors: list[str] = []
             requests: list[str] = []
             page.on("request", lambda r: requests.append(r.url))
@@ -221,6 +222,18 @@ def test_page_in_a_real_browser(run, request, tmp_path):
             page.goto(page_file.as_uri())
             page.wait_for_function("document.getElementById('replay')?._fullLayout")
             gd = "document.getElementById('replay')"
+            size = "[document.documentElement.scrollWidth, document.documentElement.scrollHeight]"
+            assert page.evaluate(size) == [1400, 900]  # the page fits the window, no scrolling
+            # the slider's ticks: one per label, the labels apart (not one tick per frame)
+            drawn = "Array.from(document.querySelectorAll('.slider-tick-rect'))"
+            ticks = page.evaluate(f"{drawn}.filter(e => e.getBBox().height > 0).length")
+            labels = page.evaluate(
+                "Array.from(document.querySelectorAll('.slider-labels .slider-label'))"
+                ".map(e => { const r = e.getBoundingClientRect(); return [r.left, r.right]; })"
+            )
+            assert 2 <= len(labels) <= ticks + 1 and ticks <= len(labels) + 1
+            edges = sorted(labels)
+            assert all(a[1] <= b[0] for a, b in itertools.pairwise(edges))
             uavs = page.evaluate(f"{gd}.data.findIndex(t => t.name === 'UAVs')")
             before = page.evaluate(f"Array.from({gd}._fullData[{uavs}].x)")
             np.testing.assert_allclose(before, result.X[0, :, 0], atol=1e-6)

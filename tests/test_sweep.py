@@ -277,7 +277,7 @@ def test_dask_cluster_losing_a_worker_gives_the_serial_rows(tmp_path):
             if state.done > 0 and not killed:
                 until(settled)
                 where = client.run_on_scheduler(held)
-                [worker] = {w for key, w in where if not key.startswith("run_batch")}
+                [worker] = {w for key, w in where if not key.startswith("_one_thread_batch")}
                 os.kill(pids[worker], signal.SIGKILL)
                 killed.append(state.done)
                 until(lambda: worker not in client.scheduler_info()["workers"])  # loss known

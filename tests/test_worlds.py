@@ -128,5 +128,5 @@ def test_bench_world_writes_a_family_world(tmp_path):
     assert sc.n == 7 and dumped == generate("forest", 2, 5, {"density": 2, "uavs": 7})["obstacles"]
     res = runner.invoke(app, ["bench", "world", "0", "0", "--param", "density"])
     assert res.exit_code == 2 and "--param 'density': expected key=value" in res.output
-    res = runner.invoke(app, [*args[:6], "--param", "density=-2", "--out", str(out)])
+    res = runner.invoke(app, [*args[:6], "--param", "density=-2", "--out", str(out), "--force"])
     assert res.exit_code == 2 and "family.density" in res.output

@@ -1,11 +1,16 @@
-"""Exceptions raised by swarmfield.
+"""Exceptions raised by swarmfield, and its warnings.
 
 Every problem a user can cause is a [`SwarmfieldError`][] whose message is one line that
 names the offending field, file or option, so the command-line tool prints it as it is and
-exits with status 2. Anything else reaching the command line is a bug (status 3).
+exits with status 2; so is a vehicle that does not answer or refuses ([`VehicleError`][]).
+Anything else reaching the command line is a bug (status 3). A warning ([`SpeedWarning`][])
+is one line too, printed as ``warning: ...`` on stderr by the command line.
 """
 
 from __future__ import annotations
+
+import difflib
+from collections.abc import Collection
 
 
 class SwarmfieldError(Exception):
@@ -43,6 +48,52 @@ class MissingExtraError(SwarmfieldError, ImportError):
 
 class SweepError(SwarmfieldError, ValueError):
     """A sweep file is invalid, or a sweep folder does not match the sweep asked for."""
+
+
+class VehicleError(SwarmfieldError):
+    """A vehicle spoken to over MAVLink cannot be reached, breaks the mission protocol, or
+    holds another mission than the one sent."""
+
+
+class VehicleTimeoutError(VehicleError, TimeoutError):
+    """A vehicle sent no heartbeat, or did not answer a request after the protocol's resends."""
+
+
+class VehicleRefusedError(VehicleError):
+    """A vehicle ended a mission transfer with a ``MISSION_ACK`` carrying an error."""
+
+
+class MissionMismatchError(VehicleError):
+    """The mission read back from a vehicle differs from the one sent to it."""
+
+
+class SpeedWarning(UserWarning):
+    """A mission asks for a speed beyond a multirotor's documented range."""
+
+
+class TrackingWarning(UserWarning):
+    """A vehicle model could not follow a planned path: rotors at their limits, a reference
+    tilted beyond the stated bound, or control lost ([`swarmfield.flight.track`][])."""
+
+
+def did_you_mean(name: object, known: Collection[str]) -> str:
+    """The hint an error message about an unknown ``name`` ends with: `` (did you mean
+    'x'?)`` naming the closest of ``known``, or nothing when none is close.
+
+    Parameters
+    ----------
+    name
+        The unknown name as given (shown as text).
+    known
+        The names that would have been accepted.
+
+    Returns
+    -------
+    str
+        The hint, with its leading space, or ``""``.
+    """
+    close = difflib.get_close_matches(str(name), list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def install_command(extra: str) -> str:

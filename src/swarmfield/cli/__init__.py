@@ -15,8 +15,9 @@ simulation starts where it can be), 3 an internal error (one line; ``--debug`` o
 from swarmfield.cli import runs
 from swarmfield.cli import experiments
 from swarmfield.cli import studies
+from swarmfield.cli import flight
 from swarmfield.cli.app import app, main
 
 # isort: on
 
-__all__ = ["app", "experiments", "main", "runs", "studies"]
+__all__ = ["app", "experiments", "flight", "main", "runs", "studies"]

@@ -4,18 +4,20 @@ exit code for each kind of failure, [`swarmfield.cli`][]), and the helpers the c
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import functools
+import inspect
 import os
 import shutil
 import sys
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Iterator, Sequence
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import typer
 import typer.core
-from rich.console import Console
+from rich.console import Console, ConsoleDimensions
 from rich.markup import escape
 from rich.progress import (
     BarColumn,
@@ -31,7 +33,7 @@ from rich.table import Table
 from rich.text import Text
 from typer._click.exceptions import ClickException, NoArgsIsHelpError  # typer's own click
 
-from swarmfield.errors import OptionError, SwarmfieldError
+from swarmfield.errors import OptionError, SwarmfieldError, did_you_mean
 
 #: What Ctrl-C prints outside a batch (a batch says what it kept).
 INTERRUPTED = "interrupted: nothing was written"
@@ -82,6 +84,16 @@ def _unset_flag(self: typer.core.TyperOption, ctx: Any, value: Any) -> Any:
 
 
 typer.core.TyperOption.process_value = _unset_flag  # type: ignore[method-assign]
+
+
+def _usage_name(self: typer.core.TyperArgument) -> str:
+    """An argument in the usage line as its name, ``SCENARIO``, optional ones ``[NAME]``
+    (typer writes a required one ``{SCENARIO}``)."""
+    name = self.display_name_raw if self.required else f"[{self.display_name_raw}]"
+    return name if self.nargs == 1 else f"{name}..."
+
+
+typer.core.TyperArgument._usage_display_name = _usage_name  # type: ignore[method-assign]
 
 app = typer.Typer(
     cls=_OneLineErrors,
@@ -156,11 +168,17 @@ def _guarded(command: Command) -> Command:
     return wrapper  # type: ignore[return-value]
 
 
+def _help(doc: str | None) -> str:
+    """A command's docstring as its help, each paragraph on one line (typer keeps the line
+    breaks of the paragraphs after the first, which then break mid-sentence)."""
+    return "\n\n".join(" ".join(p.split()) for p in inspect.cleandoc(doc or "").split("\n\n"))
+
+
 def command(*names: str, group: typer.Typer = app) -> Callable[[Command], Command]:
-    """Register a guarded command."""
+    """Register a guarded command, its docstring the help."""
 
     def register(command: Command) -> Command:
-        return group.command(*names)(_guarded(command))
+        return group.command(*names, help=_help(command.__doc__))(_guarded(command))
 
     return register
 
@@ -172,16 +190,33 @@ def _reader_gone() -> None:
     raise SystemExit(141)
 
 
+#: The width of the output off a terminal (a pipe, a file) without ``COLUMNS``: tables whole.
+PIPE_WIDTH = 180
+
+
 class _Console(Console):
+    """The command's console, as wide as the terminal is when it prints."""
+
+    @property
+    def size(self) -> ConsoleDimensions:
+        """``COLUMNS`` and ``LINES`` as they are now, else the terminal's size, else (off a
+        terminal) `PIPE_WIDTH` columns."""
+        if self.is_terminal or os.environ.get("COLUMNS", "").isdigit():
+            return ConsoleDimensions(*shutil.get_terminal_size())
+        return ConsoleDimensions(PIPE_WIDTH, 25)
+
     def on_broken_pipe(self) -> None:
         _reader_gone()
 
 
-#: Tables are wider than 80 columns; keep them whole (180 columns) when the output is a pipe.
-console = _Console(highlight=False, width=max(180, shutil.get_terminal_size().columns))
+console = _Console(highlight=False, soft_wrap=True)  # lines whole: a path stays one line
 
-ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)]
-RunDirArg = Annotated[Path, typer.Argument(help="A run folder written by run --out.")]
+ScenarioArg = Annotated[
+    Path, typer.Argument(help="Scenario YAML file.", metavar="SCENARIO", show_default=False)
+]
+RunDirArg = Annotated[
+    Path, typer.Argument(help="A run folder written by run --out.", metavar="RUN_DIR")
+]
 SetOpt = Annotated[
     list[str] | None,
     typer.Option(
@@ -194,6 +229,13 @@ SetOpt = Annotated[
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print only errors.")]
 ForceOpt = Annotated[
     bool, typer.Option("--force", "-f", help="Replace an earlier result at --out (wholly).")
+]
+FileForceOpt = Annotated[
+    bool, typer.Option("--force", "-f", help="Replace an existing file at --out.")
+]
+WideOpt = Annotated[
+    bool,
+    typer.Option("--wide", help="Every column of the table, however wide the terminal."),
 ]
 
 
@@ -222,50 +264,159 @@ def vec(values: list[float], digits: int = 5) -> str:
     return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
 
 
-def names_option(option: str, value: str, known: Collection[str]) -> list[str]:
-    """The comma-separated names of ``option``, each one of ``known``."""
-    names = [p.strip() for p in value.split(",") if p.strip()]
-    unknown = [p for p in names if p not in known]
-    if unknown or not names:
+def plural(count: int, noun: str) -> str:
+    """``count`` and ``noun``, with an ``s`` unless ``count`` is 1: "1 run", "3 runs"."""
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
+def choice(option: str, value: str, known: Collection[str], what: str = "") -> str:
+    """``value`` if it is one of ``known``, else an [`OptionError`][] naming ``option`` (and
+    ``what`` the value is, e.g. "column"), with a did-you-mean hint."""
+    if value not in known:
+        named = f"{what} {value!r}" if what else repr(value)
         raise OptionError(
-            f"{option}: unknown {unknown or 'empty list'}, expected names from {list(known)}"
+            f"{option}: unknown {named}{did_you_mean(value, known)}, expected one of {list(known)}"
         )
-    return names
+    return value
 
 
-def runs_table(title: str, summary: list[dict[str, Any]], by: tuple[str, ...]) -> Table:
-    """The per-group figures of [`swarmfield.studies.rows.bench_table`][] as a rich table."""
-    table = Table(title=title)
-    for col in (
+def names_option(option: str, value: str, known: Collection[str]) -> list[str]:
+    """The comma-separated names of ``option``, each one of ``known`` ([`choice`][])."""
+    names = [p.strip() for p in value.split(",") if p.strip()]
+    if not names:
+        raise OptionError(f"{option}: empty list, expected names from {list(known)}")
+    return [choice(option, name, known) for name in names]
+
+
+def fit_table(
+    title: str,
+    header: Sequence[str],
+    rows: Sequence[Sequence[str]],
+    *,
+    left: Collection[str] = (),
+    optional: Collection[str] = (),
+    wide: bool = False,
+) -> Table:
+    """A rich table that fits the terminal.
+
+    Parameters
+    ----------
+    title
+        The table's title (rich markup).
+    header
+        The columns' headers; a line break in one is a header of two lines.
+    rows
+        The cells, one text (rich markup) per column of ``header``.
+    left
+        The headers of the columns aligned left (the others right).
+    optional
+        The headers of the columns left out when the whole table is wider than the terminal
+        (a caption names them and ``--wide``); the cells of what is left wrap (a word too
+        long for its column is folded, never cut short), so that no line is wider than the
+        terminal.
+    wide
+        Keep every column, unwrapped, however wide the terminal (``--wide``).
+
+    Returns
+    -------
+    Table
+        The table to print.
+    """
+
+    def build(keep: list[int], wrap: bool) -> Table:
+        table = Table(title=title)
+        for i in keep:
+            justify = "left" if header[i] in left else "right"
+            overflow = "fold" if wrap else "ellipsis"
+            table.add_column(header[i], justify=justify, no_wrap=not wrap, overflow=overflow)
+        for row in rows:
+            table.add_row(*(row[i] for i in keep))
+        return table
+
+    every = list(range(len(header)))
+    whole = build(every, wrap=False)
+    natural = console.measure(whole, options=console.options.update_width(sys.maxsize))
+    if wide:
+        whole.width = natural.maximum  # wider than the terminal if need be, not cut short
+    if wide or natural.maximum <= console.width:
+        return whole
+    keep = [i for i in every if header[i] not in optional]
+    table = build(keep, wrap=True)
+    if len(keep) < len(every):
+        left_out = ", ".join(" ".join(header[i].split()) for i in every if i not in keep)
+        table.caption = f"not shown: {escape(left_out)} (--wide shows them)"
+    return table
+
+
+def print_table(table: Table) -> None:
+    """Print a table of [`fit_table`][] whole: one kept wide (``--wide``) runs past the
+    terminal's edge rather than being cut there."""
+    console.print(table, crop=False)
+
+
+def runs_table(
+    title: str, summary: list[dict[str, Any]], by: tuple[str, ...], wide: bool = False
+) -> Table:
+    """The per-group figures of [`swarmfield.studies.rows.bench_table`][] as a rich table
+    that fits the terminal ([`fit_table`][]): the groups, success, collisions ("hits": with
+    obstacles, between UAVs), ``t_end`` and
+    the leader's path ratio; the leader's path length and the worst UAV's ratio where there
+    is room (or ``wide``)."""
+    header = [
         *by,
         "reached",
-        "collisions",
-        "UAV collisions",
+        "obstacle\nhits",
+        "UAV\nhits",
         "t_end (s)",
-        "leader path",
-        "leader path ratio",
-        "worst UAV's ratio",
-    ):
-        table.add_column(col, justify="left" if col in by else "right", no_wrap=True)
+        "leader\npath",
+        "leader path\nratio",
+        "worst UAV's\nratio",
+    ]
 
     def fmt(*values: float | None) -> str:
         return " / ".join("-" if v is None else f"{v:.3g}" for v in values)
 
+    rows = []
     for t in summary:
         refused = f", {t['refused']} refused" if t["refused"] else ""
-        table.add_row(
-            *(escape(str(t[c])) for c in by),
-            f"{t['reached']}/{t['runs']} ({100 * t['success_rate']:.1f} %){refused}",
-            str(t["collisions"]),
-            str(t["uav_collisions"]),
-            fmt(t["t_end_median"], t["t_end_p90"]),
-            fmt(t["path_median"], t["path_p90"]),
-            fmt(t["ratio_median"], t["ratio_p90"]),
-            fmt(t["worst_ratio_median"]),
+        rate = f" ({100 * t['success_rate']:.1f} %)" if t["runs"] else ""
+        rows.append(
+            [
+                *(escape(str(t[c])) for c in by),
+                f"{t['reached']}/{t['runs']}{rate}{refused}",
+                str(t["collisions"]),
+                str(t["uav_collisions"]),
+                fmt(t["t_end_median"], t["t_end_p90"]),
+                fmt(t["path_median"], t["path_p90"]),
+                fmt(t["ratio_median"], t["ratio_p90"]),
+                fmt(t["worst_ratio_median"]),
+            ]
         )
-    return table
+    optional = ("leader\npath", "worst UAV's\nratio")
+    return fit_table(title, header, rows, left=by, optional=optional, wide=wide)
 
 
 def main() -> None:
     """Console-script entry point."""
     app()
+
+
+@contextlib.contextmanager
+def warnings_on_stderr(*names: str) -> Iterator[None]:
+    """swarmfield's warnings of the classes ``names`` (of [`swarmfield.errors`][]) raised in
+    the block, each printed as one ``warning:`` line on stderr (not Python's two-line format);
+    other warnings pass on as they came."""
+    import warnings
+
+    from swarmfield import errors
+
+    kinds = tuple(getattr(errors, name) for name in names)
+    with warnings.catch_warnings(record=True) as caught:
+        for kind in kinds:
+            warnings.simplefilter("always", kind)
+        yield
+    for w in caught:
+        if issubclass(w.category, kinds):
+            typer.echo(f"warning: {w.message}", err=True)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

@@ -13,13 +13,19 @@ from rich.markup import escape
 from rich.table import Table
 
 from swarmfield.cli.app import (
+    FileForceOpt,
     ForceOpt,
     QuietOpt,
     SetOpt,
+    WideOpt,
     app,
+    choice,
     command,
     console,
+    fit_table,
     names_option,
+    plural,
+    print_table,
     progress_bar,
     runs_table,
     vec,
@@ -52,53 +58,58 @@ def _worst(s: dict) -> tuple[int, list[float]]:
     return i + 1, s["final_deviation"][i]
 
 
-def _comparison_table(title: str, rows: list[Comparison]) -> Table:
+def _comparison_table(title: str, rows: list[Comparison], wide: bool) -> Table:
+    """Each run beside the paper's figures; in a narrow terminal the step-size check, the
+    path lengths and the deviation vectors are left out ([`fit_table`][])."""
     escape = not any(r.paper.deviation for r in rows)
-    columns = ["run", "dt", "status", "t_end", "paper", "error"]
+    header = ["run", "dt", "status", "t_end", "paper", "error"]
     if escape:
-        columns += ["leader path", "leader ratio", "worst ratio", "escapes (failed)"]
+        header += ["leader\npath", "leader\nratio", "worst\nratio", "escapes\n(failed)"]
+        optional = ["dt", "leader\npath", "leader\nratio"]
     else:
-        columns += ["t_end dt/10", "error dt/10", "worst V_i(t_end)", "paper V", "signs"]
-    table = Table(title=title)
-    for col in [*columns, "collisions"]:
-        left = col in ("run", "status", "signs")
-        table.add_column(col, justify="left" if left else "right", no_wrap=True)
+        header += ["t_end\ndt/10", "error\ndt/10", "worst V_i(t_end)", "paper V", "signs"]
+        optional = ["dt", "t_end\ndt/10", "error\ndt/10", "worst V_i(t_end)", "paper V"]
+    cells = []
     for r in rows:
         s = r.summary
         status = "escaped" if escape and s["reached"] else s["status"].replace("goal_", "")
-        cells = [r.label, f"{s['dt']:g}", status, f"{s['t_end']:.4g}", f"{r.paper.t_end:g}"]
-        cells += [_pct(r.error)]
+        row = [r.label, f"{s['dt']:g}", status, f"{s['t_end']:.4g}", f"{r.paper.t_end:g}"]
+        row += [_pct(r.error)]
         if escape:
             ratios = s["path_ratio"]
-            cells += [f"{s['path_length'][0]:.2f}"]
-            cells += ["-", "-"] if ratios is None else [f"{ratios[0]:.2f}", f"{max(ratios):.2f}"]
-            cells += [f"{s['escapes']} ({s['escape_failures']})"]
+            row += [f"{s['path_length'][0]:.2f}"]
+            row += ["-", "-"] if ratios is None else [f"{ratios[0]:.2f}", f"{max(ratios):.2f}"]
+            row += [f"{s['escapes']} ({s['escape_failures']})"]
         else:
             c = r.converged
-            cells += ["-", "-"] if c is None else [f"{c['t_end']:.4g}", _pct(r.converged_error)]
+            row += ["-", "-"] if c is None else [f"{c['t_end']:.4g}", _pct(r.converged_error)]
             uav, worst = _worst(s)
-            cells += [f"{vec(worst, 4)} UAV {uav}", vec(list(r.paper.deviation), 4)]
-            cells += [f"{_signs(worst)} / {_signs(r.paper.deviation)}"]
-        table.add_row(*cells, str(s["collisions"]))
-    return table
+            row += [f"{vec(worst, 4)} UAV {uav}", vec(list(r.paper.deviation), 4)]
+            row += [f"{_signs(worst)} / {_signs(r.paper.deviation)}"]
+        cells.append([*row, str(s["collisions"])])
+    left = ("run", "status", "signs")
+    return fit_table(title, [*header, "collisions"], cells, left=left, optional=optional, wide=wide)
 
 
 @command()
 def reproduce(
-    experiment: Annotated[str, typer.Argument(help=f"One of: {', '.join(EXPERIMENT_NAMES)}.")],
+    experiment: Annotated[
+        str,
+        typer.Argument(
+            help=f"One of: {', '.join(EXPERIMENT_NAMES)}.", metavar="EXPERIMENT", show_default=False
+        ),
+    ],
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="Save every run and comparison.json here.")
     ] = None,
     force: ForceOpt = False,
+    wide: WideOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Re-run one of the paper's experiments and compare with its published figures."""
     from swarmfield.studies.reproduce import EXPERIMENTS, error_summary, run_experiment
 
-    if experiment not in EXPERIMENTS:
-        raise OptionError(
-            f"experiment: unknown {experiment!r}, expected one of {list(EXPERIMENTS)}"
-        )
+    choice("experiment", experiment, EXPERIMENTS)
     if out is not None:
         check_target(out, force)
     results: dict[str, Result] = {}
@@ -111,16 +122,14 @@ def reproduce(
         task = progress.add_task("runs", total=len(list(EXPERIMENTS[experiment]())))
 
         def done(row: Comparison, result: Result) -> None:
-            if folder is not None:
-                from swarmfield.studies.report import write_figures
-
-                write_figures(result, folder / row.label)
-                results[row.label] = result
+            results[row.label] = result
             progress.advance(task)
 
         rows = run_experiment(experiment, folder, on_run=done)
         if folder is not None:
-            from swarmfield.studies.report import side_by_side, write_report
+            from swarmfield.studies.report import side_by_side, write_all_figures, write_report
+
+            write_all_figures({folder / label: r for label, r in results.items()})
 
             extra = []
             if experiment == "escape":
@@ -131,7 +140,7 @@ def reproduce(
                     extra.append(side_by_side(pair, folder / f"{trap}-apf-vs-dsa-aapf.png"))
             report = write_report(experiment, rows, folder, extra)
     if not quiet:
-        console.print(_comparison_table(f"{experiment}: ours vs the paper", rows))
+        print_table(_comparison_table(f"{experiment}: ours vs the paper", rows, wide))
         for line in error_summary(rows):
             console.print(line)
         unexpected = [r.label for r in rows if not r.as_expected]
@@ -139,8 +148,8 @@ def reproduce(
             console.print(f"[red]did not reach the goal:[/] {', '.join(unexpected)}")
         if out is not None:
             console.print(
-                f"wrote {escape(str(out))}/ ({len(rows)} runs with figures, comparison.json, "
-                f"{report.name})"
+                f"wrote {escape(str(out))}/ ({plural(len(rows), 'run')} with figures, "
+                f"comparison.json, {report.name})"
             )
     raise typer.Exit(0 if all(r.as_expected for r in rows) else 1)
 
@@ -168,6 +177,7 @@ def bench_traps(
     ] = None,
     overrides: SetOpt = None,
     force: ForceOpt = False,
+    wide: WideOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Run planners on seeded U-shaped trap worlds and tabulate how often each gets out.
@@ -188,15 +198,18 @@ def bench_traps(
     batch = run_bench(names, count, seed, n_uavs=uavs, jobs=jobs, sets=sets)
     rows, interrupted = _collect(batch, total, "trap runs", out, force, marker, quiet)
     done = f"interrupted: {len(rows)} of {total} runs, " if interrupted else ""
-    title = f"{done}{count} trap worlds, seed {seed}, {uavs} UAVs (median / p90)"
-    table = runs_table(title, bench_table(rows), ("planner",))
+    title = (
+        f"{done}{plural(count, 'trap world')}, seed {seed}, {plural(uavs, 'UAV')} (median / p90)"
+    )
+    table = runs_table(title, bench_table(rows), ("planner",), wide)
     if not quiet:
-        console.print(table)
+        print_table(table)
         for name in names:
             refusals = [r for r in rows if r["planner"] == name and r["status"] == "refused"]
             if refusals:
+                mine = sum(r["planner"] == name for r in rows)
                 console.print(
-                    f"{name}: {len(refusals)} worlds refused by the overrides, e.g. "
+                    f"{name} cannot fly {len(refusals)} of {plural(mine, 'world')}, e.g. "
                     f"{escape(refusals[0]['refused'])}"
                 )
             failed = [
@@ -259,13 +272,16 @@ def _collect(
 def _finish(
     out: Path | None, rows: list[dict[str, Any]], total: int, interrupted: bool, quiet: bool
 ) -> None:
-    """Say where the rows went; an interrupted batch exits 130."""
+    """Say where the rows went; an interrupted batch exits 130, and one where every run was
+    refused (nothing flown) exits 2."""
     if out is not None and (interrupted or not quiet):
-        console.print(f"wrote {escape(str(out / RUNS))} ({len(rows)} rows)")
+        console.print(f"wrote {escape(str(out / RUNS))} ({plural(len(rows), 'row')})")
     if interrupted:
         kept = "kept in --out" if out is not None else "not saved (no --out)"
         typer.echo(f"interrupted after {len(rows)} of {total} runs; finished rows {kept}", err=True)
         raise typer.Exit(130)
+    if all(r["status"] == "refused" for r in rows):
+        raise OptionError(f"nothing was flown: all {plural(len(rows), 'run')} were refused")
 
 
 @command("compare")
@@ -286,6 +302,7 @@ def compare(
         int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
     ] = None,
     force: ForceOpt = False,
+    wide: WideOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Fly every planner on the same shipped and generated worlds, side by side.
@@ -316,16 +333,16 @@ def compare(
         batch, total, "comparison runs", out, force, marker, quiet, table_md
     )
     done = f"interrupted: {len(rows)} of {total} runs; " if interrupted else ""
-    title = f"{done}shipped worlds and {traps} trap worlds of seed {seed} (median / p90)"
+    title = f"{done}shipped worlds and {plural(traps, 'trap world')} of seed {seed} (median / p90)"
     if not quiet:
-        console.print(runs_table(title, bench_table(rows, by), by))
+        print_table(runs_table(title, bench_table(rows, by), by, wide))
     _finish(out, rows, total, interrupted, quiet)
 
 
 @command("world", group=bench_app)
 def bench_world(
-    seed: Annotated[int, typer.Argument(min=0, help="Generator seed.")],
-    index: Annotated[int, typer.Argument(min=0, help="World number.")],
+    seed: Annotated[int, typer.Argument(min=0, help="Generator seed.", metavar="SEED")],
+    index: Annotated[int, typer.Argument(min=0, help="World number.", metavar="INDEX")],
     family: Annotated[
         str, typer.Option("--family", help="World family (see the user guide's world families).")
     ] = "traps",
@@ -338,20 +355,28 @@ def bench_world(
         ),
     ] = None,
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Scenario file.", show_default="FAMILY.yaml")
+        Path | None,
+        typer.Option(
+            "--out",
+            "-o",
+            help="Scenario file.",
+            show_default="trap.yaml for traps, else FAMILY.yaml",
+        ),
     ] = None,
     uavs: Annotated[
         int | None, typer.Option("--uavs", min=1, max=100, help="UAVs per formation.")
     ] = None,
+    force: FileForceOpt = False,
 ) -> None:
     """Write world INDEX of SEED of a world family as a scenario file."""
     from swarmfield.io.folders import write_file
     from swarmfield.io.yamlio import dump_yaml
     from swarmfield.model.scenario import parse_assignments
-    from swarmfield.studies.worlds import generate
+    from swarmfield.studies.worlds import FAMILIES, generate
 
+    choice("--family", family, FAMILIES)
     target = Path(f"{'trap' if family == 'traps' else family}.yaml") if out is None else out
-    check_file(target, "--out", (".yaml", ".yml"))
+    check_file(target, "--out", (".yaml", ".yml"), force)
     values: dict[str, Any] = dict(parse_assignments(params or [], "--param", "key=value"))
     if uavs is not None:
         values["uavs"] = uavs

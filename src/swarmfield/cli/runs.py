@@ -1,5 +1,5 @@
 """The commands on one scenario or one run folder: run, plot, field, animate, view, export,
-validate, planners."""
+upload, validate, planners."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import typer
 from rich.markup import escape
 
 from swarmfield.cli.app import (
+    FileForceOpt,
     ForceOpt,
     QuietOpt,
     RunDirArg,
@@ -19,8 +20,10 @@ from swarmfield.cli.app import (
     SetOpt,
     command,
     console,
+    plural,
     progress_bar,
     vec,
+    warnings_on_stderr,
 )
 from swarmfield.errors import OptionError
 from swarmfield.io.folders import check_file, check_target, staged
@@ -42,6 +45,8 @@ class Format(str, Enum):
 
 
 FormatOpt = Annotated[Format, typer.Option("--format", help="Figure format.")]
+#: The figures ``plot`` draws, ``<name>.<format>`` in the run folder.
+FIGURES = ("trajectory", "deviation", "speed")
 
 
 def _print_summary(result: Result) -> None:
@@ -78,6 +83,13 @@ def _print_summary(result: Result) -> None:
     )
 
 
+#: UAV-steps (UAVs times ``t_max / dt``) up to which a run, while the compiled engine is not
+#: built, takes the numpy engine and has it built in the background
+#: ([`swarmfield.engine.warmup`][]): at most about 30 s of numpy where a compilation takes
+#: minutes. Larger runs wait for the compilation.
+NUMPY_FIRST = 500_000
+
+
 @command()
 def run(
     scenario: ScenarioArg,
@@ -109,8 +121,20 @@ def run(
         check_target(out, force)
     from swarmfield.engine.compiled import loop as compiled  # numba, which only a run needs
 
-    if not quiet and compiled.chosen(sc) and not compiled.cached():
-        console.print("compiling the engine (once after an install or upgrade; a few minutes)")
+    if compiled.chosen(sc) and not compiled.cached():
+        if sc.sim.engine == "auto" and sc.n * sc.sim.t_max / sc.sim.dt <= NUMPY_FIRST:
+            from swarmfield.engine import warmup
+
+            warmup.start()
+            sc = load_scenario(scenario, [*sets, "sim.engine=numpy"])
+            if not quiet:
+                console.print(
+                    "the compiled engine is not built on this machine yet: this run takes the "
+                    "numpy engine (the same result), while it is built in the background for "
+                    "the next runs (a few minutes, once)"
+                )
+        elif not quiet:
+            console.print("compiling the engine (once after an install or upgrade; a few minutes)")
     with progress_bar(f"{sc.name} (simulated s)", quiet, runs=False) as bar:
         task = bar.add_task("sim", total=sc.sim.t_max)
         result = simulate(sc, progress=lambda t: bar.update(task, completed=t))
@@ -134,14 +158,20 @@ def run(
 def plot_run(
     run_dir: RunDirArg,
     fmt: FormatOpt = Format.png,
+    force: Annotated[
+        bool, typer.Option("--force", "-f", help="Replace the figures the folder holds.")
+    ] = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Draw a saved run's trajectory, deviation and speed figures into its folder."""
-    from swarmfield.plot import save_run_figures
     from swarmfield.results.result import Result
 
+    for name in FIGURES:
+        check_file(run_dir / f"{name}.{fmt.value}", "plot", (f".{fmt.value}",), force)
     result = Result.load(run_dir)
-    paths = save_run_figures(result, run_dir, fmt.value)
+    from swarmfield.plot import save_run_figures
+
+    paths = save_run_figures(result, run_dir, fmt.value, FIGURES)
     if not quiet:
         console.print(f"wrote {escape(str(run_dir))}/ ({', '.join(p.name for p in paths)})")
 
@@ -154,12 +184,13 @@ def field(
     ),
     resolution: Annotated[int, typer.Option(min=20, max=1000, help="Grid points per side.")] = 200,
     overrides: SetOpt = None,
+    force: FileForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Map the leader's potential, its force and the field's local minima (2D scenarios)."""
     from swarmfield.model.scenario import load_scenario
 
-    check_file(out, "--out", (".png", ".svg", ".pdf"))
+    check_file(out, "--out", (".png", ".svg", ".pdf"), force)
     sc = load_scenario(scenario, list(overrides or []))
     if sc.dim != 2:
         raise OptionError(f"{scenario}: field maps are 2D; this scenario is {sc.dim}D")
@@ -178,14 +209,14 @@ def field(
 
 
 def _from_run_folder(
-    run_dir: Path, out: Path | None, default: str, suffixes: tuple[str, ...]
+    run_dir: Path, out: Path | None, default: str, suffixes: tuple[str, ...], force: bool
 ) -> tuple[Path, Result]:
     """A command's output file (``--out``, or ``default`` inside the run folder), checked
-    before the run folder it reads is loaded."""
+    ([`swarmfield.io.folders.check_file`][]) before the run folder it reads is loaded."""
     from swarmfield.results.result import Result
 
     target = run_dir / default if out is None else out
-    check_file(target, "--out", suffixes)
+    check_file(target, "--out", suffixes, force)
     return target, Result.load(run_dir)
 
 
@@ -201,12 +232,13 @@ def animate(
         float | None, typer.Option(min=1e-9, help="Simulated seconds per video second.")
     ] = None,
     trail: Annotated[float | None, typer.Option(min=0, help="Seconds of trail.")] = None,
+    force: FileForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Replay a saved run as an animation."""
     from swarmfield.plot import animate as make_animation
 
-    out, result = _from_run_folder(run_dir, out, "run.gif", (".gif", ".mp4"))
+    out, result = _from_run_folder(run_dir, out, "run.gif", (".gif", ".mp4"), force)
     frames = make_animation(result, out, fps=fps, speed=speed, trail=trail)
     if not quiet:
         console.print(f"wrote {escape(str(out))} ({frames} frames at {fps} fps)")
@@ -222,12 +254,13 @@ def view(
     frames: Annotated[
         int, typer.Option("--frames", min=2, max=2000, help="Most frames on the time slider.")
     ] = 200,
+    force: FileForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Write an interactive replay of a saved run: one HTML file that opens in any browser."""
     from swarmfield.export.replay import write_replay
 
-    out, result = _from_run_folder(run_dir, out, "replay.html", (".html", ".htm"))
+    out, result = _from_run_folder(run_dir, out, "replay.html", (".html", ".htm"), force)
     write_replay(result, out, frames)
     if not quiet:
         size = out.stat().st_size / 1e6
@@ -275,6 +308,12 @@ def export(
             "--altitude", help="Metres above the origin: 2D flight level [10], 3D lift [0]."
         ),
     ] = None,
+    speed_step: Annotated[
+        float,
+        typer.Option(
+            "--speed-step", help="Smallest change of planned speed (m/s) given its own item."
+        ),
+    ] = 0.1,
     out: Annotated[
         Path | None,
         typer.Option(
@@ -295,16 +334,72 @@ def export(
     target = run_dir / f"missions-{fmt.value}" if out is None else out
     check_target(target, force)
     result = Result.load(run_dir)
-    missions = waypoints(result, where, tolerance, spacing, scale, altitude)
-    files = mission_files(result, missions, fmt.value, scale)
+    with warnings_on_stderr("SpeedWarning"):
+        missions = waypoints(result, where, tolerance, spacing, scale, altitude, speed_step)
+    files = mission_files(missions, fmt.value)
     with staged(target, force, {"kind": "missions", "format": fmt.value}) as stage:
         for name, text in files.items():
             (stage / name).write_text(text, encoding="utf-8")
     if not quiet:
         counts = ", ".join(str(len(m.t)) for m in missions)
         console.print(
-            f"wrote {escape(str(target))}/ ({len(files)} {fmt.value} files; waypoints per UAV: "
-            f"{counts})"
+            f"wrote {escape(str(target))}/ ({plural(len(files), f'{fmt.value} file')}; waypoints "
+            f"per UAV: {counts})"
+        )
+
+
+@command()
+def upload(
+    folder: Annotated[
+        Path,
+        typer.Argument(
+            help="A run folder with missions-qgc-plan/ or missions-qgc-wpl/ (written by "
+            "export), or a folder export --out wrote.",
+            metavar="DIR",
+            show_default=False,
+        ),
+    ],
+    uav: Annotated[int, typer.Option("--uav", min=1, help="The UAV whose mission to send.")],
+    connection: Annotated[
+        str,
+        typer.Option(
+            "--connection",
+            metavar="URL",
+            help="udpin:HOST:PORT (listen, e.g. udpin:0.0.0.0:14550), udpout:HOST:PORT, "
+            "tcp:HOST:PORT (e.g. tcp:127.0.0.1:5760) or tcpin:HOST:PORT.",
+        ),
+    ],
+    timeout: Annotated[
+        float,
+        typer.Option(
+            "--timeout",
+            min=0.001,
+            max=60,
+            help="Seconds without an answer before a message is sent again (items wait at "
+            "most 0.25); the heartbeat is waited for (retries + 1) times this.",
+        ),
+    ] = 1.5,
+    retries: Annotated[
+        int, typer.Option("--retries", min=0, max=20, help="Most times a message is resent.")
+    ] = 5,
+    quiet: QuietOpt = False,
+) -> None:
+    """Send one UAV's exported mission to a vehicle over MAVLink, read it back and compare."""
+    from swarmfield.export.upload import find_mission, parse_connection, read_mission
+    from swarmfield.export.upload import upload as send
+
+    url = parse_connection(connection)
+    path = find_mission(folder, uav)
+    mission = read_mission(path)
+    with warnings_on_stderr("SpeedWarning"):
+        report = send(mission, url, timeout=timeout, retries=retries)
+    if not quiet:
+        home = "; item 0 is its own home" if report.home_is_vehicles else ""
+        again = f", {report.resends} resent" if report.resends else ""
+        console.print(
+            f"sent {escape(str(path))} ({plural(len(report.sent), 'item')}{again}) to vehicle "
+            f"{report.system} ({escape(report.autopilot)}) on {escape(url)}; read back "
+            f"{plural(len(report.received), 'item')}, as sent{home}"
         )
 
 
@@ -315,8 +410,8 @@ def validate(scenario: ScenarioArg, overrides: SetOpt = None) -> None:
 
     sc = load_scenario(scenario, list(overrides or []))
     console.print(
-        f"{escape(str(scenario))}: ok ({sc.n} UAVs, {sc.dim}D, {sc.world.n_obstacles} obstacles, "
-        f"planner {sc.planner.name})"
+        f"{escape(str(scenario))}: ok ({plural(sc.n, 'UAV')}, {sc.dim}D, "
+        f"{plural(sc.world.n_obstacles, 'obstacle')}, planner {sc.planner.name})"
     )
 
 
@@ -325,8 +420,8 @@ def planners() -> None:
     """List the planners and the parameters each uses."""
     from swarmfield.method.planners import PLANNERS
 
+    indent = {"width": min(console.width, 96), "subsequent_indent": "  "}
     for name, cls in PLANNERS.items():
-        indent = {"width": 96, "subsequent_indent": "  "}
         text = textwrap.fill(cls.describe(), initial_indent="  ", **indent)
         uses = textwrap.fill(", ".join(cls.uses), initial_indent="  uses: ", **indent)
         console.print(f"[bold]{name}[/]\n{escape(text)}\n{uses}")

@@ -4,22 +4,34 @@ from __future__ import annotations
 
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.markup import escape
 
 from swarmfield.cli.app import (
+    FileForceOpt,
     ForceOpt,
     QuietOpt,
+    WideOpt,
+    choice,
     command,
     console,
     names_option,
+    plural,
+    print_table,
     progress_bar,
     runs_table,
 )
 from swarmfield.errors import OptionError
 from swarmfield.io.folders import check_file
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+FolderArg = Annotated[
+    Path, typer.Argument(help="A sweep folder.", metavar="FOLDER", show_default=False)
+]
 
 
 class Executor(str, Enum):
@@ -35,6 +47,7 @@ def sweep(
         Path,
         typer.Argument(
             help="Sweep file, or a shipped sweep: traps, table2, forest-density.",
+            metavar="SWEEP",
             show_default=False,
         ),
     ],
@@ -59,6 +72,7 @@ def sweep(
         str, typer.Option("--by", help="Columns the summary table groups by, comma-separated.")
     ] = "planner",
     force: ForceOpt = False,
+    wide: WideOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Run every combination a sweep file names, one row per run in OUT/runs.parquet.
@@ -105,39 +119,81 @@ def sweep(
             )
             raise typer.Exit(130) from None
     if not quiet:
-        _sweep_summary(out, groups, f"{study.spec.name}: {total} runs")
+        _sweep_summary(out, groups, f"{study.spec.name}: {plural(total, 'run')}", wide)
         kept = f", {state.skipped} kept from before" if state.skipped else ""
-        console.print(f"wrote {escape(str(out / sweeps.RUNS))} ({total} rows{kept})")
+        console.print(f"wrote {escape(str(out / sweeps.RUNS))} ({plural(total, 'row')}{kept})")
 
 
-def _sweep_summary(out: Path, by: tuple[str, ...], title: str) -> None:
+def _sweep_summary(out: Path, by: tuple[str, ...], title: str, wide: bool) -> None:
     from swarmfield.studies.rows import bench_table
     from swarmfield.studies.sweep import read_runs
 
     rows = read_runs(out).to_pylist()
-    missing = [c for c in by if rows and c not in rows[0]]
-    if missing:
-        raise OptionError(f"--by: unknown column {missing[0]!r}, columns are {list(rows[0])}")
-    console.print(runs_table(f"{escape(title)} (median / p90)", bench_table(rows, by), by))
+    for column in by if rows else ():
+        choice("--by", column, list(rows[0]), "column")
+    table = runs_table(f"{escape(title)} (median / p90)", bench_table(rows, by), by, wide)
+    print_table(table)
 
 
 @command("sweep-table")
 def sweep_table(
-    folder: Annotated[Path, typer.Argument(help="A sweep folder.", show_default=False)],
+    folder: FolderArg,
     by: Annotated[
         str, typer.Option("--by", help="Columns to group by, comma-separated.")
     ] = "planner",
+    wide: WideOpt = False,
 ) -> None:
     """Summarise a sweep folder's runs grouped by any columns (finished or not)."""
     from swarmfield.studies.sweep import read_runs
 
     rows = read_runs(folder).num_rows
-    _sweep_summary(folder, tuple(p.strip() for p in by.split(",") if p.strip()), f"{rows} runs")
+    groups = tuple(p.strip() for p in by.split(",") if p.strip())
+    _sweep_summary(folder, groups, plural(rows, "run"), wide)
+
+
+def _plot_columns(table: pa.Table, axes: dict[str, str | None], metric: str, by: str) -> None:
+    """Refuse a column ``sweep-plot`` cannot draw, with a did-you-mean hint (``--metric``:
+    success or a numeric column), and say in one line where the figure will mislead: a text
+    column on an axis, heat maps mostly empty."""
+    import pyarrow as pa
+
+    names = table.column_names
+    for option, column in {**axes, "--by": by}.items():
+        if column is not None:
+            choice(option, column, names, "column")
+    numeric = [
+        n
+        for n in names
+        if pa.types.is_integer(table[n].type) or pa.types.is_floating(table[n].type)
+    ]
+    if metric in names and metric not in numeric:
+        raise OptionError(
+            f"--metric: column {metric!r} is not numeric; expected success or one of {numeric}"
+        )
+    choice("--metric", metric, ["success", *numeric], "metric")
+    for option, column in axes.items():
+        if column is not None and pa.types.is_string(table[column].type):
+            typer.echo(
+                f"warning: {option} {column} is a text column: its values are spaced evenly, in "
+                "the order they first appear",
+                err=True,
+            )
+    x, y = axes.values()
+    if y is not None:
+        cells = set(zip(*(map(str, table[c].to_pylist()) for c in (by, x, y)), strict=True))
+        per_map = len({c[1] for c in cells}) * len({c[2] for c in cells})
+        total = per_map * len({c[0] for c in cells})
+        if 2 * len(cells) <= total:
+            typer.echo(
+                f"warning: {total - len(cells)} of {plural(total, 'heat-map cell')} hold no run "
+                f"({y} and {x} do not vary independently for each {by})",
+                err=True,
+            )
 
 
 @command("sweep-plot")
 def sweep_plot(
-    folder: Annotated[Path, typer.Argument(help="A sweep folder.", show_default=False)],
+    folder: FolderArg,
     x: Annotated[str, typer.Option("--x", help="Column along the x axis (a swept parameter).")],
     y: Annotated[
         str | None, typer.Option("--y", help="A second column: draws heat maps instead.")
@@ -159,17 +215,21 @@ def sweep_plot(
             "--out", "-o", help="Figure file.", show_default="FOLDER/sweep-METRIC-X(-Y).png"
         ),
     ] = None,
+    force: FileForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Draw success or a figure of a sweep against one parameter (lines) or two (heat maps)."""
-    from swarmfield.plot import save_figure
-    from swarmfield.plot.sweep import sweep_figure
     from swarmfield.studies.sweep import read_runs
 
     name = f"sweep-{metric}-{x}" + (f"-{y}" if y else "") + ".png"
     target = folder / name.replace("/", "_") if out is None else out
-    check_file(target, "--out", (".png", ".svg", ".pdf"))
-    fig = sweep_figure(read_runs(folder), x, y, metric, by)
+    check_file(target, "--out", (".png", ".svg", ".pdf"), force)
+    table = read_runs(folder)
+    _plot_columns(table, {"--x": x, "--y": y}, metric, by)
+    from swarmfield.plot import save_figure
+    from swarmfield.plot.sweep import sweep_figure
+
+    fig = sweep_figure(table, x, y, metric, by)
     save_figure(fig, target, dpi=110)
     if not quiet:
         console.print(f"wrote {escape(str(target))}")

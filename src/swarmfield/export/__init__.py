@@ -1,2 +1,3 @@
 """A run turned into something outside Python: waypoint missions for ground stations
-(`missions`) and the self-contained browser replay (`replay`)."""
+(`missions`), sent to a vehicle and read back over MAVLink (`upload`), and the self-contained
+browser replay (`replay`)."""

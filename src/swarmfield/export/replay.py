@@ -4,9 +4,11 @@ The page shows the obstacles (moving ones where they are at each frame), every U
 the formation's communication links and the UAVs themselves, with a time slider and
 play/pause; hovering a UAV or a path shows the UAV, time, speed ``|u_i|`` and deviation
 ``|V_i| = |X_i - X_gi|`` (eq. 12). Escape events (section 3.3) are marked where each began and
-ended. 2D runs are drawn in the plane at equal scale, 3D runs in a rotatable scene. No server
-and no network: plotly.js is written into the page. Text that came from the user (the
-scenario's name) is HTML-escaped.
+ended. 2D runs are drawn in the plane at equal scale, 3D runs in a rotatable scene. When the
+run folder holds the paths a vehicle model flew (``RUN_DIR/track/``, ``swarmfield track``:
+[`swarmfield.results.flown`][]), each UAV's flown path is drawn dashed beside its planned one.
+No server and no network: plotly.js is written into the page. Text that came from the user
+(the scenario's name) is HTML-escaped.
 
 Needs the ``view`` extra (plotly).
 """
@@ -21,6 +23,7 @@ import numpy as np
 
 from swarmfield.errors import missing_extra
 from swarmfield.model.geometry import Boxes, Circles, World
+from swarmfield.results.flown import Flown, flown_paths
 
 if TYPE_CHECKING:
     from swarmfield.results.result import Result
@@ -49,6 +52,7 @@ HOVER = (
     "UAV %{customdata[0]}<br>t = %{customdata[1]:.4g} s<br>speed %{customdata[2]:.4g}"
     "<br>deviation %{customdata[3]:.4g}<extra></extra>"
 )
+FLOWN_HOVER = "UAV %{customdata[0]}, flown<br>t = %{customdata[1]:.4g} s<extra></extra>"
 
 
 def _plotly() -> tuple[Any, Any]:
@@ -191,15 +195,38 @@ def _events(go: Any, result: Result, d: int) -> list[Any]:
     return traces
 
 
-def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
+def _flown_traces(go: Any, flown: Flown, colours: list[str]) -> list[Any]:
+    """Each UAV's flown path, dashed in its colour, grouped with its planned path."""
+    n, d = flown.X.shape[1:]
+    scatter = go.Scatter if d == 2 else go.Scatter3d
+    points = frame_indices(len(flown.t), min(PATH_POINTS, max(2, MAX_POSITIONS // n)))
+    return [
+        scatter(
+            **_xy(flown.X[points, i]),
+            mode="lines",
+            line={"color": colours[i], "width": 2, "dash": "dash"},
+            name=f"UAV {i + 1} flown",
+            legendgroup=f"uav{i}",
+            customdata=np.column_stack([np.full(len(points), i + 1), flown.t[points]]),
+            hovertemplate=FLOWN_HOVER,
+        )
+        for i in range(n)
+    ]
+
+
+def replay_figure(result: Result, max_frames: int = MAX_FRAMES, flown: Flown | None = None) -> Any:
     """The replay of ``result`` as a plotly figure with frames, a slider and play/pause.
 
     Dynamic traces (updated by each frame): the obstacles and their zones when they move, the
-    links and the UAV markers. Everything else is drawn once.
+    links and the UAV markers. Everything else is drawn once. ``flown`` paths (by default
+    those in the run folder's ``track/``, when the result was read from a folder that has
+    one) are drawn dashed beside the planned ones.
     """
     go, _ = _plotly()
     sc = result.scenario
     n, d = sc.n, sc.dim
+    if flown is None:
+        flown = flown_paths(result.folder, n, d)
     colours = uav_colours(n)
     frames = frame_indices(len(result.t), min(max_frames, max(2, MAX_POSITIONS // n)))
     scatter = go.Scatter if d == 2 else go.Scatter3d
@@ -249,6 +276,8 @@ def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
                 hovertemplate=HOVER,
             )
         )
+    if flown is not None:
+        traces += _flown_traces(go, flown, colours)
     f = sc.formation_model
     traces.append(
         scatter(
@@ -303,6 +332,8 @@ def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
     title = (
         f"{html.escape(sc.name)}: {sc.planner.name}, {result.status}, t_end = {result.t_end:.4g} s"
     )
+    if flown is not None:
+        title += " (dashed: flown by the vehicle model)"
     fig = go.Figure(data=traces, frames=animation)
     fig.update_layout(
         title={"text": title, "font": {"size": 15}},
@@ -335,11 +366,18 @@ def replay_figure(result: Result, max_frames: int = MAX_FRAMES) -> Any:
                 "active": 0,
                 "x": 0.16,
                 "len": 0.84,
-                "font": {"color": "rgba(0, 0, 0, 0)"},  # 200 tick labels would overlap
+                # plotly labels every k-th step, k chosen so the labels do not overlap, and
+                # draws the others' ticks as minor ones: those go, or 2,000 merge into a bar
+                "font": {"color": "#555", "size": 10},
                 "ticklen": 4,
+                "minorticklen": 0,
                 "y": -0.05,
                 "yanchor": "top",
-                "currentvalue": {"prefix": "t = ", "suffix": " s", "font": {"color": "#222"}},
+                "currentvalue": {
+                    "prefix": "t = ",
+                    "suffix": " s",
+                    "font": {"color": "#222", "size": 13},
+                },
                 "steps": steps,
             }
         ],
@@ -372,12 +410,13 @@ def replay_html(result: Result, max_frames: int = MAX_FRAMES) -> str:
         include_plotlyjs=True,
         full_html=True,
         auto_play=False,
-        default_height="92vh",
+        default_height="100vh",
         div_id="replay",
         config={"displaylogo": False, "responsive": True, "scrollZoom": True},
     )
     title = f"<title>{html.escape(result.scenario.name)}: swarmfield replay</title>"
-    return page.replace("<head>", f"<head>{title}", 1)
+    fit = "<style>html, body { margin: 0; height: 100%; overflow: hidden; }</style>"
+    return page.replace("<head>", f"<head>{title}{fit}", 1)
 
 
 def write_replay(result: Result, out: str | Path, max_frames: int = MAX_FRAMES) -> Path:

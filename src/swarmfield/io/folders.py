@@ -8,7 +8,8 @@ the replacement of an existing folder is one atomic exchange (``renameat2`` with
 
 A folder swarmfield wrote holds a marker file, `MARKER`. An existing one is replaced,
 wholly (no stale figures), only when asked (``force``); a non-empty folder without the marker
-is never written into. Staging folders left by killed processes are removed by the next write
+is never written into. An existing output file is replaced only when asked too
+([`check_file`][]). Staging folders left by killed processes are removed by the next write
 to the same place and ignored by every reader.
 """
 
@@ -188,9 +189,10 @@ def staged(
         shutil.rmtree(stage, ignore_errors=True)
 
 
-def check_file(path: Path, option: str, suffixes: tuple[str, ...]) -> None:
-    """Refuse an output file path before any work: a folder, a wrong suffix (any case), or a
-    place that cannot be written.
+def check_file(path: Path, option: str, suffixes: tuple[str, ...], force: bool) -> None:
+    """Refuse an output file path before any work: a folder, a wrong suffix (any case), an
+    existing file unless ``force`` (the rule of [`check_target`][] for folders), or a place
+    that cannot be written.
 
     Raises
     ------
@@ -201,6 +203,8 @@ def check_file(path: Path, option: str, suffixes: tuple[str, ...]) -> None:
         raise OutputError(f"{option}: {path.name}: expected a {' or '.join(suffixes)} file")
     if path.is_dir():
         raise OutputError(f"{option}: {path} is a folder; give a file name")
+    if (path.exists() or path.is_symlink()) and not force:
+        raise OutputError(f"{option}: {path} exists; add --force to replace it")
     parent = path.absolute().parent
     if not parent.is_dir():
         raise OutputError(f"{option}: {path}: folder {parent} does not exist")

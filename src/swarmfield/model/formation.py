@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
@@ -33,16 +34,12 @@ class Formation:
     _cut_laplacians: dict[bytes, sp.csr_array] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
-        n = self.offsets.shape[0]
-        a = topology.adjacency(n, self.edges)
-        lap = topology.laplacian(a)
+        edges = np.ascontiguousarray(self.edges, dtype=np.intp)
+        a, lap, directed = _graph(self.offsets.shape[0], edges.tobytes())
         set_ = object.__setattr__
         set_(self, "adjacency", a)
-        # Sparse at every size: its product sums each row in index order, which the compiled
-        # engine repeats to the bit (a dense BLAS product may not).
         set_(self, "laplacian", lap)
-        coo = a.tocoo()
-        set_(self, "directed_edges", np.stack([coo.row, coo.col], axis=1).astype(np.intp))
+        set_(self, "directed_edges", directed)
 
     @property
     def n(self) -> int:
@@ -70,3 +67,17 @@ class Formation:
     def slot_error(self, X: np.ndarray) -> np.ndarray:
         """Each follower's distance from its slot ``X_1 - D_i``, ``(n,)``, zero for the leader."""
         return np.linalg.norm(X + self.offsets - X[..., :1, :], axis=-1)
+
+
+@lru_cache(maxsize=64)
+def _graph(n: int, edges: bytes) -> tuple[sp.csr_array, sp.csr_array, np.ndarray]:
+    """The adjacency, Laplacian and directed links of ``n`` UAVs and the 0-based links
+    ``edges`` (``intp`` pairs as bytes), built once for the runs of a study that share them
+    (shared, so never changed in place; left writeable, as numba compiles read-only arrays
+    as a type of their own)."""
+    a = topology.adjacency(n, np.frombuffer(edges, dtype=np.intp).reshape(-1, 2))
+    # Sparse at every size: its product sums each row in index order, which the compiled
+    # engine repeats to the bit (a dense BLAS product may not).
+    lap = topology.laplacian(a)
+    coo = a.tocoo()
+    return a, lap, np.stack([coo.row, coo.col], axis=1).astype(np.intp)

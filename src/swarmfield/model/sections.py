@@ -8,12 +8,12 @@ classes.
 
 from __future__ import annotations
 
-import difflib
 from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
+from swarmfield.errors import did_you_mean
 from swarmfield.model import registry
 
 #: Most UAVs in one scenario.
@@ -77,9 +77,9 @@ class Section(BaseModel):
             known = list(cls.model_fields)
             for key in data:
                 if key not in known:
-                    close = difflib.get_close_matches(str(key), known, n=1)
-                    hint = f" (did you mean {close[0]!r}?)" if close else ""
-                    raise ValueError(f"unknown key {key!r}{hint}; expected one of {known}")
+                    raise ValueError(
+                        f"unknown key {key!r}{did_you_mean(key, known)}; expected one of {known}"
+                    )
         return data
 
 
@@ -552,8 +552,7 @@ class PlannerSpec(Section):
     def _known_planner(self) -> PlannerSpec:
         known = registry.planner_names()
         if self.name not in known:
-            close = difflib.get_close_matches(self.name, known, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(self.name, known)
             raise ValueError(f"unknown planner {self.name!r}{hint}; expected one of {known}")
         return self
 

@@ -13,6 +13,7 @@ from swarmfield.plot.figures import (
     uav_colours,
     view_extent,
 )
+from swarmfield.plot.tracking import tracking_figure
 
 __all__ = [
     "animate",
@@ -22,6 +23,7 @@ __all__ = [
     "save_figure",
     "save_run_figures",
     "speed",
+    "tracking_figure",
     "trajectory",
     "trajectory_3d",
     "uav_colours",

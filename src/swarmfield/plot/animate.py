@@ -17,13 +17,39 @@ import numpy as np
 from matplotlib import animation
 
 from swarmfield.errors import OptionError, OutputError, install_command, missing_extra
-from swarmfield.plot.figures import draw_bodies, draw_obstacles, uav_colours
+from swarmfield.plot.figures import (
+    draw_bodies,
+    draw_obstacles,
+    legend_outside,
+    run_label,
+    uav_colours,
+    uav_label,
+)
 from swarmfield.results.result import Result
 
 #: Most frames a Pillow-written GIF may hold (Pillow keeps them all in memory).
 PILLOW_MAX_FRAMES = 600
 #: Most frames of any animation (ten minutes at 20 fps).
 MAX_FRAMES = 12_000
+#: Most UAVs named one by one in an animation's legend; beyond, the followers share an entry.
+LEGEND_UAVS = 10
+#: The frame's margins around the axes in inches: left, bottom, right (the legend), top.
+MARGINS = (0.75, 0.55, 1.55, 0.6)
+#: The longer side of the axes in inches.
+AXES_SIZE = 5.2
+
+
+def _frame(span: np.ndarray) -> tuple[plt.Figure, plt.Axes]:
+    """A figure whose axes, at equal scale over a data box of sides ``span``, fill it but for
+    the margins of their labels, title and legend."""
+    ratio = float(np.clip(span[1] / span[0], 0.3, 3.0))
+    width, height = (AXES_SIZE, AXES_SIZE * ratio) if ratio <= 1 else (AXES_SIZE / ratio, AXES_SIZE)
+    left, bottom, right, top = MARGINS
+    size = (left + width + right, bottom + height + top)
+    fig = plt.figure(figsize=size)
+    ax = fig.add_axes((left / size[0], bottom / size[1], width / size[0], height / size[1]))
+    ax.set_aspect("equal", adjustable="datalim")
+    return fig, ax
 
 
 def _writer(path: Path, fps: int, frames: int) -> animation.AbstractMovieWriter:
@@ -90,27 +116,38 @@ def animate(
     times = frame_times(result, fps, speed)
     writer = _writer(path, fps, len(times))
     sc = result.scenario
-    fig, ax = plt.subplots(figsize=(6.5, 5.5))
-    obstacles = draw_obstacles(ax, sc)
     lo = result.X[..., :2].min(axis=(0, 1)) - 1.0
     hi = result.X[..., :2].max(axis=(0, 1)) + 1.0
     if sc.world.moving:  # keep every moving obstacle in view for the whole run
         swept = sc.world.swept_bounds(result.t_end)
         if swept is not None:
             lo, hi = np.minimum(lo, swept[0][:2] - 1.0), np.maximum(hi, swept[1][:2] + 1.0)
+    fig, ax = _frame(hi - lo)
+    obstacles = draw_obstacles(ax, sc)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
     colours = uav_colours(sc.n)
     f = sc.formation_model
-    ax.scatter(*(f.goal - f.offsets)[:, :2].T, c=colours, marker="*", s=70, zorder=3)
-    trails = [ax.plot([], [], color=c, lw=1.4 if i == 0 else 0.9)[0] for i, c in enumerate(colours)]
+    goals = ax.scatter(
+        *(f.goal - f.offsets)[:, :2].T, c=colours, marker="*", s=70, zorder=3, label="goal slots"
+    )
+    trails = [
+        ax.plot([], [], color=c, lw=1.4 if i == 0 else 0.9, label=uav_label(i))[0]
+        for i, c in enumerate(colours)
+    ]
     links = [ax.plot([], [], color="0.4", lw=0.8, ls="--")[0] for _ in f.edges]
     dots = ax.scatter(*result.X[0, :, :2].T, c=colours, s=30, zorder=5)
     bodies = draw_bodies(ax, sc, result.X[0], colours)
     with_body = np.flatnonzero(sc.radius > 0)
-    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=10)
-    ax.set_title(f"{sc.name}: {sc.planner.name}, {result.status.value}", fontsize=10)
+    if sc.n > LEGEND_UAVS:  # the leader and one entry for the others
+        trails[1].set_label(f"UAV 2-{sc.n}")
+        named = trails[:2]
+    else:
+        named = trails
+    legend_outside(ax, handles=[*named, goals])
+    heading = f"{run_label(sc)}, {result.status.value}"
     frames = np.searchsorted(result.t, times).clip(0, len(result.t) - 1)
     # Written under a temporary name with a lower-case suffix (ffmpeg and matplotlib pick
     # the format from it), then renamed: the animation appears whole or not at all.
@@ -130,7 +167,7 @@ def animate(
                 dots.set_offsets(result.X[k, :, :2])
                 for body, i in zip(bodies, with_body, strict=True):
                     body.set_center(tuple(result.X[k, i, :2]))
-                clock.set_text(f"t = {t:.3f} s")
+                ax.set_title(f"{heading}\nt = {t:.3f} s", fontsize=9)
                 writer.grab_frame()
         os.replace(tmp, path)
     except OSError as err:

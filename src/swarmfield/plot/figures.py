@@ -16,9 +16,11 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, PathPatch
 from matplotlib.path import Path as MplPath
+from matplotlib.ticker import MaxNLocator
 from shapely.geometry import Point, box
 from shapely.geometry import Polygon as ShapelyPolygon
 
+from swarmfield.method.planners import PLANNERS
 from swarmfield.model.geometry import Boxes, Circles, Polygon, World
 from swarmfield.model.scenario import Scenario
 from swarmfield.results.result import Result
@@ -31,6 +33,11 @@ ESCAPE_STYLE = {"facecolor": "white", "edgecolor": "black", "linewidths": 1.0, "
 #: Escape markers by outcome: where it began, where it got out, where it gave up.
 ESCAPE_MARKERS = {"start": "v", "escaped": "^", "failed": "X"}
 ESCAPE_LABELS = {"start": "escape start", "escaped": "escaped", "failed": "escape gave up"}
+#: The smallest height, as a fraction of its panel's range, at which the deviation figure's
+#: tolerance band is drawn: a thinner one could not be seen.
+BAND_MIN = 0.02
+#: The shortest side of a 3D panel's box, as a fraction of its longest ([`box_aspect`][]).
+ASPECT_MIN = 1 / 3
 
 
 def uav_colours(n: int) -> list[Any]:
@@ -103,9 +110,23 @@ def _frame_at(result: Result, t: float) -> int:
     return int(min(np.searchsorted(result.t, t), len(result.t) - 1))
 
 
+def run_label(scenario: Scenario) -> str:
+    """The scenario's name and its planner, with the controller (``s/phi`` and the mode when it
+    is not ``componentwise``) for a planner that uses one: every setting a reproduced
+    experiment varies."""
+    planner = scenario.planner
+    label = f"{scenario.name}: {planner.name}"
+    if "controller" not in PLANNERS[planner.name].uses:
+        return label
+    c = planner.controller
+    if c.mode == "cruise":
+        return f"{label} (cruise)"
+    mode = "" if c.mode == "componentwise" else f", {c.mode}"
+    return f"{label} ({c.s}/{c.phi}{mode})"
+
+
 def _title(result: Result) -> str:
-    s = result.scenario
-    return f"{s.name}: {s.planner.name}, {result.status.value}, t_end = {result.t_end:.4g} s"
+    return f"{run_label(result.scenario)}, {result.status.value}, t_end = {result.t_end:.4g} s"
 
 
 def draw_obstacles(
@@ -231,16 +252,42 @@ def trajectory(result: Result, ax: Axes | None = None, instants: int = 5) -> tup
     }
 
 
+def uav_label(i: int) -> str:
+    """The legend's name of UAV ``i`` (0-based)."""
+    return "UAV 1 (leader)" if i == 0 else f"UAV {i + 1}"
+
+
+def box_aspect(spans: np.ndarray) -> np.ndarray:
+    """The sides of a 3D panel's box for coordinate ranges ``spans``: at equal scale, except
+    that no side is shorter than `ASPECT_MIN` of the longest (a flat world stays a box one can
+    see into; the projections beside it keep the true scale)."""
+    spans = np.maximum(spans, 1e-9)
+    return np.maximum(spans / spans.max(), ASPECT_MIN)
+
+
 def trajectory_3d(result: Result, fig: Figure | None = None) -> tuple[Figure, dict]:
-    """A 3D view of the paths with spheres and boxes, and top (x-y) and side (x-z) projections."""
+    """A 3D view of the paths with spheres and boxes (its box at near-equal scale,
+    [`box_aspect`][]), and the top (x-y) and side (x-z) projections at equal scale stacked
+    beside it, each as tall as its extent; the legend to their right."""
     sc = result.scenario
-    fig = fig or plt.figure(figsize=(15, 5.2))
-    grid = fig.add_gridspec(1, 3, width_ratios=[1.4, 1, 1], wspace=0.3)
-    ax3 = fig.add_subplot(grid[0], projection="3d")
+    lo, hi = view_extent(result)
+    spans = hi - lo
+    width = 4.8  # of the projections' column, in inches
+    height = float(np.clip(width * (spans[1] + spans[2]) / spans[0] + 1.4, 4.2, 8.0))
+    fig = fig or plt.figure(figsize=(height + width + 1.9, height))
+    grid = fig.add_gridspec(
+        2, 2, width_ratios=[height, width], height_ratios=spans[1:], wspace=0.2, hspace=0.45
+    )
+    ax3 = fig.add_subplot(grid[:, 0], projection="3d")
     colours = uav_colours(sc.n)
     lines = []
     for i in range(sc.n):
-        lines += ax3.plot(*result.X[:, i].T, color=colours[i], lw=1.5 if i == 0 else 0.9)
+        lines += ax3.plot(
+            *result.X[:, i].T, color=colours[i], lw=1.5 if i == 0 else 0.9, label=uav_label(i)
+        )
+    starts = ax3.scatter(
+        *result.X[0].T, c=colours, marker="o", s=20, depthshade=False, label="start"
+    )
     solids = []
     u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 9j]
     for shape in sc.world.shapes:
@@ -256,19 +303,25 @@ def trajectory_3d(result: Result, fig: Figure | None = None) -> tuple[Figure, di
                     )
                 )
         elif isinstance(shape, Boxes):
-            for lo, hi in zip(shape.lows, shape.highs, strict=True):
-                solids.append(ax3.bar3d(*lo, *(hi - lo), color="0.6", alpha=0.35, shade=False))
+            for lo_, hi_ in zip(shape.lows, shape.highs, strict=True):
+                solids.append(ax3.bar3d(*lo_, *(hi_ - lo_), color="0.6", alpha=0.35, shade=False))
     f = sc.formation_model
-    ax3.scatter(*(f.goal - f.offsets).T, marker="*", c=colours, s=70, depthshade=False)
-    lo, hi = view_extent(result)
-    for axis, (a, b) in zip("xyz", zip(lo, hi, strict=True), strict=True):
-        getattr(ax3, f"set_{axis}lim")(a, b)
+    goals = ax3.scatter(
+        *(f.goal - f.offsets).T, marker="*", c=colours, s=70, depthshade=False, label="goal slots"
+    )
+    aspect = box_aspect(spans)
+    for k, axis in enumerate("xyz"):
+        getattr(ax3, f"set_{axis}lim")(lo[k], hi[k])
         getattr(ax3, f"set_{axis}label")(axis)
-    ax3.set_box_aspect(hi - lo, zoom=0.8)  # equal scale: spheres look round
+        ticks = MaxNLocator(nbins=max(2, round(6 * aspect[k])), steps=[1, 2, 2.5, 5, 10])
+        getattr(ax3, f"{axis}axis").set_major_locator(ticks)
+    ax3.set_box_aspect(aspect, zoom=0.9)
     ax3.set_title(_title(result), fontsize=9)
     projections = []
+    panels = []
     for k, (axes, name) in enumerate((((0, 1), "top (x-y)"), ((0, 2), "side (x-z)"))):
-        ax = fig.add_subplot(grid[k + 1])
+        ax = fig.add_subplot(grid[k, 1])
+        panels.append(ax)
         draw_obstacles(ax, sc, axes)
         obstacle_tracks(result, ax, axes)
         for i in range(sc.n):
@@ -278,21 +331,27 @@ def trajectory_3d(result: Result, fig: Figure | None = None) -> tuple[Figure, di
                 color=colours[i],
                 lw=1.4 if i == 0 else 0.8,
             )
+        ax.set_xlim(lo[axes[0]], hi[axes[0]])
+        ax.set_ylim(lo[axes[1]], hi[axes[1]])
         ax.set_aspect("equal")
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("xyz"[axes[0]])
         ax.set_ylabel("xyz"[axes[1]])
+    tracks = panels[0].get_legend_handles_labels()[0]  # the obstacles' paths, if they move
+    legend_outside(panels[0], handles=[*lines, starts, goals, *tracks])
     return fig, {
         "uav_lines": lines,
         "obstacles": solids,
         "projection_lines": projections,
         "axes_3d": ax3,
+        "projections": panels,
     }
 
 
 def deviation(result: Result, axes: np.ndarray | None = None) -> tuple[Figure, dict]:
     """``v_x(t)``, ``v_y(t)`` (and ``v_z``) of ``V_i = X_i - X_gi`` per UAV, as the paper's
-    Figs. 14, 16, 18 and 20, with the tolerance band and ``t_end`` marked."""
+    Figs. 14, 16, 18 and 20, with ``t_end`` marked and the tolerance band on the panels where
+    it is at least `BAND_MIN` of the range (named in the legend only when drawn)."""
     sc = result.scenario
     d = sc.dim
     if axes is None:
@@ -311,14 +370,19 @@ def deviation(result: Result, axes: np.ndarray | None = None) -> tuple[Figure, d
                 lw=1.0,
                 label="UAV 1 (leader)" if i == 0 else f"UAV {i + 1}",
             )
-        ax.axhspan(-sc.sim.tol, sc.sim.tol, color="0.8", alpha=0.6, lw=0, label="tolerance")
         ax.axvline(result.t_end, color="0.2", ls=":", lw=1, label="t_end")
         ax.set_ylabel(f"$v_{'xyz'[k]}$")
+    tol = sc.sim.tol
+    bands = [  # drawn, and named, only on the panels where it can be seen
+        ax.axhspan(-tol, tol, color="0.8", alpha=0.6, lw=0, label=f"tolerance (±{tol:g})")
+        for k, ax in enumerate(axes)
+        if 2 * tol >= BAND_MIN * np.ptp(V[..., k])
+    ]
     axes[-1].set_xlabel("t (s)")
     axes[0].set_title(_title(result), fontsize=10)
-    legend_outside(axes[0])
-    fig.tight_layout()
-    return fig, {"lines": lines}
+    handles = [*lines[: sc.n], axes[0].lines[sc.n], *bands[:1]]
+    legend_outside(axes[0], handles=handles)
+    return fig, {"lines": lines, "bands": bands}
 
 
 def speed(result: Result, ax: Axes | None = None) -> tuple[Figure, dict]:
@@ -356,7 +420,6 @@ def speed(result: Result, ax: Axes | None = None) -> tuple[Figure, dict]:
         _title(result) + "\n(grey: leader in an influence zone; hatched: escapes)", fontsize=9
     )
     legend_outside(ax)
-    fig.tight_layout()
     return fig, {"lines": lines, "zones": zones, "escapes": escapes}
 
 

@@ -21,6 +21,8 @@ from swarmfield.plot.figures import legend_outside
 
 #: z of the 95 % interval.
 Z95 = 1.959963984540054
+#: The side, in inches, of a heat map's cells together.
+HEAT_MAP_SIZE = 3.2
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -134,6 +136,15 @@ def _lines(rows: list[dict], x: str, metric: str, by: str, groups: list[Any]) ->
     return fig
 
 
+def cell_font(columns: int, rows: int) -> float:
+    """The font size, in points, of the numbers in a heat map of ``columns`` by ``rows``
+    cells (each map about `HEAT_MAP_SIZE` inches a side): as large as fits five characters
+    across a cell and two lines down it, between 6 and 13 points."""
+    across = HEAT_MAP_SIZE * 72 / max(columns, 1) / 3.3
+    down = HEAT_MAP_SIZE * 72 / max(rows, 1) / 2.0
+    return float(np.clip(min(across, down), 6.0, 13.0))
+
+
 def _heat_maps(rows: list[dict], x: str, y: str, metric: str, by: str, groups: list[Any]) -> Figure:
     xs, ys = _values(rows, x), _values(rows, y)
     fig, axes = plt.subplots(
@@ -152,13 +163,14 @@ def _heat_maps(rows: list[dict], x: str, y: str, metric: str, by: str, groups: l
     finite = np.concatenate([g[np.isfinite(g)] for g in grids]) if grids else np.array([])
     lo, hi = (0.0, 1.0) if metric == "success" or finite.size == 0 else (finite.min(), finite.max())
     cmap = plt.get_cmap("viridis").with_extremes(bad="0.85")
+    size = cell_font(len(xs), len(ys))
     image = None
     for ax, group, grid in zip(axes[0], groups, grids, strict=True):
         image = ax.imshow(grid, origin="lower", aspect="auto", cmap=cmap, vmin=lo, vmax=hi)
         for (i, j), v in np.ndenumerate(grid):
             text = "-" if np.isnan(v) else f"{v:.2f}" if metric == "success" else f"{v:.3g}"
             ink = "w" if v < (lo + hi) / 2 else "k"
-            ax.text(j, i, text, ha="center", va="center", fontsize=8, color=ink)
+            ax.text(j, i, text, ha="center", va="center", fontsize=size, color=ink)
         ax.set_xticks(range(len(xs)), [str(v) for v in xs])
         ax.set_yticks(range(len(ys)), [str(v) for v in ys])
         ax.set_xlabel(x)

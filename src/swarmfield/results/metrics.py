@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -12,6 +13,7 @@ from swarmfield.method.escape import escape_counts
 from swarmfield.model.routes import shortest_paths
 
 if TYPE_CHECKING:
+    from swarmfield.model.scenario import Scenario
     from swarmfield.results.result import Result
 
 #: A follower is back in its slot when within this distance of ``X_1 - D_i``.
@@ -23,6 +25,10 @@ _PAIR_CHUNK = 2_000_000
 _EVERY_PAIR = 32
 #: Widening of the k-d tree's search radii, far beyond the rounding of its distances.
 _SLACK = 1.0 + 1e-9
+#: Shortest paths of the last worlds measured, by world and end points (the runs of a study
+#: over planner settings share them); at most `_SHORTEST_KEPT`, the oldest dropped first.
+_SHORTEST: dict[bytes, np.ndarray] = {}
+_SHORTEST_KEPT = 16
 
 
 def uav_separation(X: np.ndarray, radii: np.ndarray) -> tuple[float | None, float | None]:
@@ -164,12 +170,29 @@ def path_ratios(result: Result) -> tuple[list[float] | None, str | None]:
         return None, "the goal was not reached, so the paths are not complete"
     f = sc.formation_model
     try:
-        shortest = shortest_paths(sc.static_world, sc.start, f.goal - f.offsets)
+        shortest = _shortest_paths(sc, f.goal - f.offsets)
     except ValueError as err:
         return None, f"no shortest-path estimate: {err}"
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(shortest > 0, result.path_length / shortest, 1.0)
     return [float(r) for r in ratio], None
+
+
+def _shortest_paths(sc: Scenario, ends: np.ndarray) -> np.ndarray:
+    """[`swarmfield.model.routes.shortest_paths`][] from the scenario's starts to ``ends``
+    round its obstacles that do not move, remembered by the obstacles and end points."""
+    h = hashlib.blake2b(digest_size=16)
+    for spec in sc.obstacles:
+        if spec.motion is None:
+            h.update(spec.shape.model_dump_json().encode())
+    for points in (sc.start, ends):
+        h.update(np.ascontiguousarray(points, dtype=float).tobytes())
+    key = h.digest()
+    if key not in _SHORTEST:
+        if len(_SHORTEST) >= _SHORTEST_KEPT:
+            del _SHORTEST[next(iter(_SHORTEST))]
+        _SHORTEST[key] = shortest_paths(sc.static_world, sc.start, ends)
+    return _SHORTEST[key].copy()
 
 
 def final_deviation(result: Result) -> np.ndarray:

@@ -76,6 +76,8 @@ class Result:
         Seconds the simulation took.
     engine
         ``numpy`` or ``compiled``: the engine that ran it (``sim.engine``).
+    folder
+        The run folder it was read from ([`load`][]); ``None`` for a result not read from one.
     """
 
     scenario: Scenario
@@ -97,6 +99,7 @@ class Result:
     events: list[dict[str, Any]] = field(default_factory=list)
     wall_time_s: float = 0.0
     engine: str = "numpy"
+    folder: Path | None = field(default=None, repr=False, compare=False)
     _summary: dict[str, Any] | None = field(default=None, init=False, repr=False, compare=False)
 
     ARRAYS = ("t", "X", "u", "force", "goals", "in_zone", "path_length")
@@ -177,6 +180,7 @@ class Result:
             events=summary.events,
             wall_time_s=summary.wall_time_s,
             engine=summary.engine,
+            folder=run,
             **arrays,
         )
 

@@ -30,6 +30,21 @@ def write_figures(result: Result, run_dir: Path) -> list[Path]:
     return save_run_figures(result, run_dir, names=("trajectory", "deviation"))
 
 
+def _figures_job(job: tuple[Path, Result]) -> list[Path]:
+    return write_figures(job[1], job[0])
+
+
+def write_all_figures(runs: dict[Path, Result], jobs: int | None = None) -> None:
+    """[`write_figures`][] of every run (folder -> result) on ``jobs`` worker processes
+    (default: one per core); matplotlib is imported before they start, so none imports it
+    again."""
+    import swarmfield.plot  # noqa: F401
+    from swarmfield.io.workers import run_pool
+
+    for _ in run_pool(_figures_job, list(runs.items()), jobs, ordered=False):
+        pass
+
+
 def side_by_side(results: dict[str, Result], out: Path) -> Path:
     """Trajectories of several runs of one scenario next to each other (e.g. apf vs dsa-aapf)."""
     import matplotlib.pyplot as plt
@@ -51,7 +66,7 @@ def write_report(experiment: str, rows: list[Comparison], out: Path, extra: list
         f"# swarmfield reproduce {experiment}",
         "",
         "| run | planner | dt | status | t_end | paper t_end | t_end error | V_1(t_end) | "
-        "paper V_1 | leader path | leader path ratio | escapes | collisions |",
+        "paper V | leader path | leader path ratio | escapes | collisions |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         *(_row(r) for r in rows),
         "",

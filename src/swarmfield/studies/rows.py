@@ -8,9 +8,6 @@ A row is a run's head (what it is: world, seed, planner, swept values) and the f
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-import signal
 from collections.abc import Callable, Iterator
 from functools import partial
 from pathlib import Path
@@ -20,6 +17,7 @@ import numpy as np
 
 from swarmfield.engine.simulate import simulate_batch
 from swarmfield.errors import ScenarioError
+from swarmfield.io.workers import run_pool
 from swarmfield.model.scenario import Scenario, apply_overrides, scenario_from_dict
 from swarmfield.results.result import Result
 
@@ -55,7 +53,7 @@ def run_batches(
     prepare: Callable[[Any], Prepared], work: list[Any], jobs: int | None = None
 ) -> Iterator[dict[str, Any]]:
     """The rows of ``work`` in order, ``prepare`` making each job's run, in tasks of
-    `BATCH_RUNS` runs over [`run_pool`][]'s workers (each task one batch)."""
+    `BATCH_RUNS` runs over [`swarmfield.io.workers.run_pool`][]'s workers (each task one batch)."""
     tasks = [work[k : k + BATCH_RUNS] for k in range(0, len(work), BATCH_RUNS)]
     for rows in run_pool(partial(_task_rows, prepare), tasks, jobs):
         yield from rows
@@ -81,27 +79,6 @@ def result_row(result: Result) -> dict[str, Any]:
         "leader_path_ratio": None if ratios is None else ratios[0],
         "worst_path_ratio": None if ratios is None else max(ratios),
     }
-
-
-def run_pool(
-    func: Callable[[Any], Any], work: list[Any], jobs: int | None = None, ordered: bool = True
-) -> Iterator[Any]:
-    """``func`` over ``work`` in ``jobs`` worker processes (default: one per core), in order
-    (or as they finish, with ``ordered`` false).
-
-    Workers ignore Ctrl-C; the caller's ``KeyboardInterrupt`` (or closing the generator)
-    terminates them at once, so a batch stops within a second.
-    """
-    workers = jobs or os.cpu_count() or 1
-    if workers == 1:
-        yield from map(func, work)
-        return
-    with multiprocessing.Pool(workers, initializer=_ignore_interrupts) as pool:  # exit: terminate
-        yield from (pool.imap if ordered else pool.imap_unordered)(func, work)
-
-
-def _ignore_interrupts() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def bench_table(rows: list[dict[str, Any]], by: tuple[str, ...] = ("planner",)) -> list[dict]:

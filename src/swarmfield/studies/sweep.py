@@ -591,19 +591,25 @@ def run_sweep(
     return state
 
 
-def _batch_job(job: tuple[Sweep, list[dict[str, Any]]]) -> list[dict[str, Any]]:
-    """A worker's batch; the workers are the parallelism, so its compiled batch keeps to one
-    thread (no more threads than cores)."""
+def _one_thread_batch(sweep: Sweep, runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """A worker's batch where the workers are the parallelism (a process pool's or a Dask
+    cluster's): its compiled batch keeps to one thread, so there are no more threads than
+    cores."""
     from swarmfield.engine.compiled.loop import one_thread
 
     with one_thread():
-        return run_batch(*job)
+        return run_batch(sweep, runs)
+
+
+def _batch_job(job: tuple[Sweep, list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    """A process pool's batch ([`_one_thread_batch`][])."""
+    return _one_thread_batch(*job)
 
 
 def _local_results(
     sweep: Sweep, work: list[list[dict[str, Any]]], jobs: int | None
 ) -> Iterator[list[dict[str, Any]]]:
-    from swarmfield.studies.rows import run_pool
+    from swarmfield.io.workers import run_pool
 
     yield from run_pool(_batch_job, [(sweep, b) for b in work], jobs, ordered=False)
 
@@ -642,6 +648,9 @@ def _dask_client(jobs: int | None, scheduler: str | None) -> Iterator[Any]:
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
+                # its scheduler's HTTP server (health, metrics) on a free local port: on
+                # 8787 it warns, and moves, beside a cluster the user already has there
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0", "dashboard": False},
             )
         client = Client(cluster)
     try:
@@ -660,6 +669,8 @@ def _same(sweep: Sweep) -> Sweep:
 def _dask_results(
     client: Any, sweep: Sweep, work: list[list[dict[str, Any]]]
 ) -> Iterator[list[dict[str, Any]]]:
+    """The batches' rows as they finish on the cluster; each batch on one thread of compiled
+    code, as the cluster's threads and processes are the parallelism."""
     from distributed import as_completed
 
     if not work:
@@ -668,7 +679,7 @@ def _dask_results(
     # no task waits for, and a scattered value lost with its worker is gone for good, while a
     # result is computed again (with the batches whose rows were lost with it).
     shared = client.submit(_same, sweep, pure=False)
-    futures = [client.submit(run_batch, shared, b, pure=False) for b in work]
+    futures = [client.submit(_one_thread_batch, shared, b, pure=False) for b in work]
     # On this client's own loop: by default ``as_completed`` waits on the process's default
     # client's loop (the user's own client, say), and a finished batch whose rows are lost
     # with a worker then fails ``result()`` with "bound to a different event loop".

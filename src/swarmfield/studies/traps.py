@@ -60,6 +60,16 @@ class TrapSpec:
     goal_distance: float
 
 
+def _shown(spec: TrapSpec) -> str:
+    """The drawn parameters as one readable line: ``construction=rectangles, opening=up,
+    depth=4.67, ...`` (numbers to three significant digits)."""
+    values = asdict(spec)
+    del values["index"]
+    return ", ".join(
+        f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in values.items()
+    )
+
+
 def _rotation(degrees: float) -> np.ndarray:
     a = np.radians(degrees)
     return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
@@ -150,7 +160,7 @@ def trap_world(seed: int, index: int, n_uavs: int = 5) -> tuple[TrapSpec, dict[s
         start = leader - offsets
         data = {
             "name": f"trap-{seed}-{index}",
-            "description": f"generated trap: {asdict(spec)}",
+            "description": f"generated trap world {index} of seed {seed}: {_shown(spec)}",
             "uavs": {"start": to_world(start).tolist(), "gamma": [1, 3, 5, 3, 3][:n_uavs]},
             "formation": {
                 "goal": to_world(goal[None])[0].tolist(),

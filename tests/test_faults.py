@@ -254,11 +254,10 @@ def test_ctrl_c_stops_a_batch_fast_and_keeps_the_finished_rows(tmp_path):
     # all three planners on 3,000 worlds: minutes of runs on two idle cores (the 600 runs of
     # `--n 200` end within 20 s since the compiled engine's steps allocate nothing)
     args = ["bench", "traps", "--n", "3000", "--jobs", "2"]
-    began = time.monotonic()
-    # 20 s: time for a few runs to finish even when the other test worker and other jobs
-    # share the two cores (8 s left none finished once, on a loaded machine)
+    # Ctrl-C once the first rows are in the folder being staged (the table's file appears with
+    # its first row group), however loaded the machine is
     code, err, took = interrupt_command(
-        [*args, "--out", str(out)], lambda: time.monotonic() - began > 20.0
+        [*args, "--out", str(out)], lambda: any(tmp_path.rglob("runs.parquet"))
     )
     assert took < 3.0
     assert code == 130, err

@@ -271,9 +271,9 @@ def test_field_map_without_obstacles_has_no_minimum():
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_animation_writes_the_requested_frames(run_2d, tmp_path, suffix):
     out = tmp_path / f"run{suffix}"
-    frames = plot.animate(run_2d, out, fps=10, speed=0.04)
-    assert frames == len(plot.animate.__globals__["frame_times"](run_2d, 10, 0.04))
-    assert frames == int(np.floor(run_2d.t[-1] / 0.04 * 10)) + 1
+    frames = plot.animate(run_2d, out, fps=10, speed=0.1)
+    assert frames == len(plot.animate.__globals__["frame_times"](run_2d, 10, 0.1))
+    assert frames == int(np.floor(run_2d.t[-1] / 0.1 * 10)) + 1
     assert out.stat().st_size > 1000
     if suffix == ".gif":
         with Image.open(out) as im:

@@ -121,3 +121,14 @@ def missing_extra(what: str, extra: str) -> MissingExtraError:
     """The [`MissingExtraError`][] for ``what`` (e.g. "planner orca needs the pyrvo
     package"), ending with the install command that fits this installation."""
     return MissingExtraError(f"{what}: {install_command(extra)}")
+
+
+def choice(option: str, value: str, known: Collection[str], what: str = "") -> str:
+    """``value`` if it is one of ``known``, else an [`OptionError`][] naming ``option`` (and
+    ``what`` the value is, e.g. "column"), with a did-you-mean hint."""
+    if value not in known:
+        named = f"{what} {value!r}" if what else repr(value)
+        raise OptionError(
+            f"{option}: unknown {named}{did_you_mean(value, known)}, expected one of {list(known)}"
+        )
+    return value

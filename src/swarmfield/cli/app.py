@@ -33,7 +33,7 @@ from rich.table import Table
 from rich.text import Text
 from typer._click.exceptions import ClickException, NoArgsIsHelpError  # typer's own click
 
-from swarmfield.errors import OptionError, SwarmfieldError, did_you_mean
+from swarmfield.errors import OptionError, SwarmfieldError, choice
 
 #: What Ctrl-C prints outside a batch (a batch says what it kept).
 INTERRUPTED = "interrupted: nothing was written"
@@ -267,17 +267,6 @@ def vec(values: list[float], digits: int = 5) -> str:
 def plural(count: int, noun: str) -> str:
     """``count`` and ``noun``, with an ``s`` unless ``count`` is 1: "1 run", "3 runs"."""
     return f"{count} {noun}{'' if count == 1 else 's'}"
-
-
-def choice(option: str, value: str, known: Collection[str], what: str = "") -> str:
-    """``value`` if it is one of ``known``, else an [`OptionError`][] naming ``option`` (and
-    ``what`` the value is, e.g. "column"), with a did-you-mean hint."""
-    if value not in known:
-        named = f"{what} {value!r}" if what else repr(value)
-        raise OptionError(
-            f"{option}: unknown {named}{did_you_mean(value, known)}, expected one of {list(known)}"
-        )
-    return value
 
 
 def names_option(option: str, value: str, known: Collection[str]) -> list[str]:

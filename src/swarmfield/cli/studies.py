@@ -157,20 +157,9 @@ def _plot_columns(table: pa.Table, axes: dict[str, str | None], metric: str, by:
     column on an axis, heat maps mostly empty."""
     import pyarrow as pa
 
-    names = table.column_names
-    for option, column in {**axes, "--by": by}.items():
-        if column is not None:
-            choice(option, column, names, "column")
-    numeric = [
-        n
-        for n in names
-        if pa.types.is_integer(table[n].type) or pa.types.is_floating(table[n].type)
-    ]
-    if metric in names and metric not in numeric:
-        raise OptionError(
-            f"--metric: column {metric!r} is not numeric; expected success or one of {numeric}"
-        )
-    choice("--metric", metric, ["success", *numeric], "metric")
+    from swarmfield.plot.sweep import check_columns
+
+    check_columns(table, {**axes, "--by": by}, metric)
     for option, column in axes.items():
         if column is not None and pa.types.is_string(table[column].type):
             typer.echo(

@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from swarmfield.errors import OptionError
+from swarmfield.errors import OptionError, choice
 from swarmfield.plot.figures import legend_outside
 
 #: z of the 95 % interval.
@@ -65,19 +65,29 @@ def cell(rows: list[dict[str, Any]], metric: str) -> dict[str, float | int | Non
     return {"value": float(median), "low": float(q1), "high": float(q3), "runs": int(data.size)}
 
 
-def _check(table: Any, columns: dict[str, str | None], metric: str) -> list[dict[str, Any]]:
+def check_columns(table: Any, columns: dict[str, str | None], metric: str) -> None:
+    """Refuse, with a did-you-mean hint, an option of ``columns`` (option -> column) naming
+    no column of the runs' ``table``, and a ``metric`` that is neither ``success`` nor a
+    numeric column."""
+    import pyarrow as pa
+
     names = table.column_names
     for option, column in columns.items():
-        if column is not None and column not in names:
-            raise OptionError(f"{option}: unknown column {column!r}, columns are {names}")
-    if metric != "success":
-        import pyarrow as pa
+        if column is not None:
+            choice(option, column, names, "column")
+    if metric == "success":
+        return
+    kinds = {n: table[n].type for n in names}
+    numeric = [n for n, k in kinds.items() if pa.types.is_integer(k) or pa.types.is_floating(k)]
+    if metric in names and metric not in numeric:
+        raise OptionError(
+            f"--metric: column {metric!r} is not numeric; expected success or one of {numeric}"
+        )
+    choice("--metric", metric, ["success", *numeric], "metric")
 
-        if metric not in names:
-            raise OptionError(f"--metric: unknown column {metric!r}; success or one of {names}")
-        kind = table.schema.field(metric).type
-        if not (pa.types.is_integer(kind) or pa.types.is_floating(kind)):
-            raise OptionError(f"--metric: column {metric!r} is not numeric ({kind})")
+
+def _check(table: Any, columns: dict[str, str | None], metric: str) -> list[dict[str, Any]]:
+    check_columns(table, columns, metric)
     return table.to_pylist()
 
 

@@ -120,7 +120,10 @@ def test_the_reference_is_the_planned_path_smoothed_with_consistent_derivatives(
     span = ref.t >= 0
     planned = np.interp(ref.t[span], line_run.t, line_run.X[:, 0, 0]) * 2.0
     np.testing.assert_allclose(ref.planned[span, 0, 0], planned, atol=1e-12)
-    assert np.abs(ref.x - ref.planned).max() < 0.02 * 2.0  # the smoothing moves it little
+    # a Gaussian of sigma moves a path under constant acceleration a by sigma^2 a / 2, and
+    # no more where the acceleration steps (here 2 m/s^2 at scale 2)
+    shift = np.abs(ref.x - ref.planned).max()
+    assert shift <= 1.01 * SMOOTHING**2 * 4.0 / 2
     assert np.abs(ref.v[:, 0, 0]).max() == pytest.approx(6.0, rel=1e-3)  # 3 m/s at scale 2
     assert np.abs(ref.a[:, 0, 0]).max() < 4.0 + 1e-6  # its acceleration steps, smoothed
     assert np.abs(ref.v[0]).max() < 1e-5 and np.abs(ref.a[0]).max() < 1e-3  # hovering first
@@ -288,3 +291,8 @@ def test_the_command_end_to_end(pair_folder):
     dashed = [tr for tr in fig.data if tr.name and tr.name.endswith("flown")]
     assert [tr.name for tr in dashed] == ["UAV 1 flown", "UAV 2 flown"]
     assert dashed[0].line.dash == "dash" and "flown" in fig.layout.title.text
+
+
+def test_the_help_names_the_default_smoothing():
+    res = runner.invoke(app, ["track", "--help"], env={"COLUMNS": "200"})
+    assert res.exit_code == 0 and f"{SMOOTHING:g}, swarmfield.flight.track.SMOOTHING" in res.output

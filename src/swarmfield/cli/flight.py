@@ -41,11 +41,13 @@ def track(
         typer.Option("--out", "-o", help="Folder for the results.", show_default="RUN_DIR/track"),
     ] = None,
     smoothing: Annotated[
-        float,
+        float | None,
         typer.Option(
-            "--smoothing", help="Seconds: the Gaussian that smooths the plan into a reference."
+            "--smoothing",
+            help="Seconds: the Gaussian that smooths the plan into a reference.",
+            show_default="0.2, swarmfield.flight.track.SMOOTHING",
         ),
-    ] = 0.1,
+    ] = None,
     jobs: Annotated[
         int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
     ] = None,
@@ -57,7 +59,7 @@ def track(
 
     Exits 0 when every UAV's plan was followed and the flown paths collide nowhere, else 1.
     """
-    from swarmfield.flight.track import FIGURE, SUMMARY
+    from swarmfield.flight.track import FIGURE, SMOOTHING, SUMMARY
     from swarmfield.flight.track import track as fly
     from swarmfield.results.flown import FLOWN_FILE, TRACK_FOLDER
     from swarmfield.results.result import Result
@@ -74,7 +76,7 @@ def track(
             model.value,
             scale,
             jobs,
-            smoothing=smoothing,
+            smoothing=SMOOTHING if smoothing is None else smoothing,
             progress=lambda done: bar.update(task, completed=done),
         )
     with staged(target, force, {"kind": "track", "model": model.value, "scale": scale}) as stage:

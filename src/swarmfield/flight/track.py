@@ -66,8 +66,10 @@ if TYPE_CHECKING:
 MODELS = {"quadrotor": ("rotorpy.vehicles.hummingbird_params", "AscTec Hummingbird")}
 #: Control and sampling rate, Hz (rotorpy's default simulation rate).
 RATE = 100.0
-#: Standard deviation of the Gaussian that smooths the planned path, seconds.
-SMOOTHING = 0.1
+#: Standard deviation of the Gaussian that smooths the planned path, seconds: chosen on the
+#: family worlds of seed 31 and checked on those of seed 41 (``docs/flight.md``); at 0.1 the
+#: planners' acceleration swings drive rotors to their limits.
+SMOOTHING = 0.2
 #: Largest tilt of the reference's thrust direction, degrees (PX4's ``MPC_TILTMAX_AIR``
 #: default).
 TILT_LIMIT = 45.0

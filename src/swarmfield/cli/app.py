@@ -233,6 +233,9 @@ ForceOpt = Annotated[
 FileForceOpt = Annotated[
     bool, typer.Option("--force", "-f", help="Replace an existing file at --out.")
 ]
+JobsOpt = Annotated[
+    int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
+]
 WideOpt = Annotated[
     bool,
     typer.Option("--wide", help="Every column of the table, however wide the terminal."),

@@ -15,6 +15,7 @@ from rich.table import Table
 from swarmfield.cli.app import (
     FileForceOpt,
     ForceOpt,
+    JobsOpt,
     QuietOpt,
     SetOpt,
     WideOpt,
@@ -172,9 +173,7 @@ def bench_traps(
         typer.Option("--out", "-o", help="Folder for runs.parquet (one row per run)."),
     ] = None,
     uavs: Annotated[int, typer.Option("--uavs", min=1, max=5, help="UAVs per formation.")] = 5,
-    jobs: Annotated[
-        int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
-    ] = None,
+    jobs: JobsOpt = None,
     overrides: SetOpt = None,
     force: ForceOpt = False,
     wide: WideOpt = False,
@@ -298,9 +297,7 @@ def compare(
         Path | None,
         typer.Option("--out", "-o", help="Folder for runs.parquet and table.md."),
     ] = None,
-    jobs: Annotated[
-        int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
-    ] = None,
+    jobs: JobsOpt = None,
     force: ForceOpt = False,
     wide: WideOpt = False,
     quiet: QuietOpt = False,

@@ -11,6 +11,7 @@ from rich.markup import escape
 
 from swarmfield.cli.app import (
     ForceOpt,
+    JobsOpt,
     QuietOpt,
     RunDirArg,
     command,
@@ -48,9 +49,7 @@ def track(
             show_default="0.2, swarmfield.flight.track.SMOOTHING",
         ),
     ] = None,
-    jobs: Annotated[
-        int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores).")
-    ] = None,
+    jobs: JobsOpt = None,
     force: ForceOpt = False,
     quiet: QuietOpt = False,
 ) -> None:

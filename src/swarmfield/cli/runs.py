@@ -126,7 +126,7 @@ def run(
             from swarmfield.engine import warmup
 
             warmup.start()
-            sc = load_scenario(scenario, [*sets, "sim.engine=numpy"])
+            sc = sc.model_copy(update={"sim": sc.sim.model_copy(update={"engine": "numpy"})})
             if not quiet:
                 console.print(
                     "the compiled engine is not built on this machine yet: this run takes the "

@@ -12,6 +12,7 @@ from rich.markup import escape
 from swarmfield.cli.app import (
     FileForceOpt,
     ForceOpt,
+    JobsOpt,
     QuietOpt,
     WideOpt,
     choice,
@@ -60,10 +61,7 @@ def sweep(
     executor: Annotated[
         Executor, typer.Option("--executor", help="local: worker processes; dask: a Dask cluster.")
     ] = Executor.local,
-    jobs: Annotated[
-        int | None,
-        typer.Option("--jobs", "-j", min=1, help="Worker processes (default: cores)."),
-    ] = None,
+    jobs: JobsOpt = None,
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", help="Address of a running Dask scheduler, tcp://HOST:PORT."),

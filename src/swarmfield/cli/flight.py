@@ -19,7 +19,7 @@ from swarmfield.cli.app import (
     progress_bar,
     warnings_on_stderr,
 )
-from swarmfield.io.folders import check_target, staged
+from swarmfield.io.folders import check_target
 
 
 class Model(str, Enum):
@@ -78,8 +78,7 @@ def track(
             smoothing=SMOOTHING if smoothing is None else smoothing,
             progress=lambda done: bar.update(task, completed=done),
         )
-    with staged(target, force, {"kind": "track", "model": model.value, "scale": scale}) as stage:
-        tracking.write(stage)
+    tracking.save(target, force)
     s = tracking.summary
     if not quiet:
         _print_summary(s)

@@ -460,7 +460,8 @@ class Tracking:
         """Write the track folder ``out`` all or nothing
         ([`swarmfield.io.folders.staged`][]); an earlier one there is replaced only with
         ``force``."""
-        with staged(out, force, {"kind": "track"}) as stage:
+        marker = {"kind": "track", "model": self.summary["vehicle"]["model"], "scale": self.scale}
+        with staged(out, force, marker) as stage:
             self.write(stage)
         return Path(out)
 
